@@ -46,6 +46,7 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
         if status and sys.stderr.isatty():
             print(file=sys.stderr)
     stats = result.scheduler.stats()
+    response = result.response.stats()
     counts = {v.name: n for v, n in host.drivers.receiver.counts.items()}
     summary = {
         "command": "run", "bus": bus_spec, "wall_time_s": time.perf_counter() - t0,
@@ -55,7 +56,8 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
         "failed": host.failed, "error": result.error, "realtime": str(result.grants),
         "scheduler": {"missed_deadlines": stats.missed, "stalls": stats.stalls,
                       "overruns": stats.overruns, "spinning": stats.spinning,
-                      "lateness_us": _us(stats.lateness), "compute_us": _us(stats.compute)},
+                      "lateness_us": _us(stats.lateness), "compute_us": _us(stats.compute),
+                      "response_us": _us(response)},
         "counts": vars(result.counts), "frame_counts": counts,
         "bus_load": load.load, "host_events": host.events,
     }
@@ -70,6 +72,8 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
                                                frame_counts=counts, frames_file=runtime.frames_path.name))
     for line in stats.lines():
         print(line)
+    print(f"  of which to the commands on the bus µs: p50 {response.us('p50'):.0f}  "
+          f"p99 {response.us('p99'):.0f}  max {response.us('max'):.0f}")
     print(f"  realtime: {result.grants}")
     bad = {k: v for k, v in counts.items() if v and k != "GOOD"}
     print(f"  frames: sent {result.counts.sent:,}, received {result.counts.drained:,}, "

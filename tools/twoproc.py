@@ -376,6 +376,10 @@ def report(r: Outcome, a: argparse.Namespace) -> None:
           f"p99.9 {lat['p99.9']:.1f}  max {lat['max']:.0f}")
     print(f"  tick compute µs: p50 {comp['p50']:.1f}  p99 {comp['p99']:.1f}  max {comp['max']:.0f} "
           f"(p99 = {comp['p99'] / (1e4 / _rate(a)):.1f} % of the tick)")
+    if "response_us" in sch:
+        rsp = sch["response_us"]
+        print(f"  of which wake-up to commands on the bus µs: p50 {rsp['p50']:.1f}  "
+              f"p99 {rsp['p99']:.1f}  max {rsp['max']:.0f}")
     print(f"  log: {log['commands']:,} HOST_CMD (ticks in order: {log['ticks_in_order']}); "
           f"{log['answerable']:,} answerable, lost {log['lost']}, answered late {log['late']} "
           f"(latest {log['max_delay_ticks']} ticks after its command); "

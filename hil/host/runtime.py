@@ -1,7 +1,9 @@
 """The real-time host: the host tick on a deterministic-rate schedule over a CAN bus.
 
-Each tick: wait for the absolute deadline → drain the bus without blocking (bounded) → record
-what was drained → :meth:`HostTick.step` → send and record the commands. The tick index the
+Each tick: wait for the absolute deadline → drain the bus without blocking (bounded) →
+:meth:`HostTick.step` → send the commands → record what was drained and sent. Recording last
+keeps it off the command's latency (``response``: wake-up → commands on the bus); the tick's
+compute time, which the scheduler measures, still counts it. The tick index the
 host tick sees counts the ticks executed: after a stall the emulated world resumes where it
 paused rather than jumping, and the deadlines skipped are counted and reported (the scheduler
 keeps the wall-clock index honest).
@@ -23,6 +25,7 @@ import can
 from hil.errors import BusError
 from hil.host.rt import Grants, release, request_realtime
 from hil.host.scheduler import Scheduler
+from hil.host.timing import Series
 from hil.host.supervisor import Mode
 from hil.host.tick import HOST_COLUMNS, HostTick
 from hil.record import CsvStream, FrameRecorder
@@ -30,7 +33,7 @@ from hil.record import CsvStream, FrameRecorder
 MAX_DRAIN = 64          # frames drained per tick at most: a babbling node cannot stall the tick
 TAIL_TICKS = 20         # disabled commands sent after SAFE/FAULT before leaving
 BUS_ERRORS_TO_TRIP = 3  # consecutive send/receive failures that end the run
-TIMING_COLUMNS = ("tick", "deadline_k", "lateness_us", "compute_us")
+TIMING_COLUMNS = ("tick", "deadline_k", "lateness_us", "response_us", "compute_us")
 
 
 @dataclass
@@ -50,6 +53,7 @@ class RunResult:
     counts: RunCounts
     scheduler: Scheduler
     grants: Grants
+    response: Series
     error: str = ""
 
 
@@ -79,6 +83,7 @@ class HostRuntime:
         grants = request_realtime(cpu=self.cpu, dma_latency=self.dma_latency) if self.realtime \
             else request_realtime(priority=0, lock_memory=False)
         sched = Scheduler(1.0 / host.s.dt, fifo=grants.fifo)
+        self.response = response = Series()   # wake-up → the tick's commands on the bus
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         error = ""
         # a recording that fails (disk full) must not end the run with torque on the shaft:
@@ -95,15 +100,23 @@ class HostRuntime:
             while True:
                 k, late = sched.wait_next()
                 t_wake = time.monotonic_ns()
-                frames = self._drain(recorder)
+                frames = self._drain()
                 out = host.step(n, frames)
-                for m in out.frames:
-                    self._send(m, recorder)
+                sent = [m for m in out.frames if self._send(m)]
+                t_out = time.monotonic_ns()
+                response.add(t_out - t_wake)
+                # recording comes after the commands are on the bus: it costs the tick time,
+                # never the command's latency. The file keeps the order: drained, then sent.
+                for m in frames:
+                    recorder.write(m, True)
+                for m in sent:
+                    recorder.write(m, False)
                 if self.peer is not None:
                     self.peer(n)
                 if out.row is not None:
                     signals_csv.write(out.row)
-                timing_csv.write((n, k, late / 1e3, (time.monotonic_ns() - t_wake) / 1e3))
+                timing_csv.write((n, k, late / 1e3, (t_out - t_wake) / 1e3,
+                                  (time.monotonic_ns() - t_wake) / 1e3))
                 n += 1
                 counts.ticks = n
                 if n % flush_every == 0:
@@ -143,10 +156,10 @@ class HostRuntime:
             release(grants)
         if self.record_error and not error:
             error = f"recording failed: {self.record_error}"
-        return RunResult(host, counts, sched, grants, error)
+        return RunResult(host, counts, sched, grants, response, error)
 
     # -----------------------------------------------------------------------------------------
-    def _drain(self, recorder: FrameRecorder) -> list:
+    def _drain(self) -> list:
         """Up to MAX_DRAIN frames waiting now, the ones the receive filter rejects included.
 
         Not ``bus.recv(timeout=0)``: where python-can filters in software (udp_multicast,
@@ -169,7 +182,6 @@ class HostRuntime:
             if not filtered and not bus._matches_filters(msg):
                 self.counts.filtered += 1
                 continue
-            recorder.write(msg, is_rx=True)
             frames.append(msg)
         else:
             self.counts.drain_limited += 1
@@ -178,7 +190,7 @@ class HostRuntime:
             self.counts.recv_errors = 0
         return frames
 
-    def _send(self, msg: can.Message, recorder: FrameRecorder) -> bool:
+    def _send(self, msg: can.Message) -> bool:
         msg.timestamp = time.time()
         try:
             self.bus.send(msg)
@@ -188,14 +200,7 @@ class HostRuntime:
             return False
         self.counts.send_errors = 0
         self.counts.sent += 1
-        recorder.write(msg, is_rx=False)
         return True
-
-    def _send_unrecorded_ok(self, msg: can.Message, recorder: FrameRecorder) -> None:
-        try:
-            self._send(msg, recorder)
-        except OSError:  # the recording failed; the bench still gets its safe command
-            pass
 
     def _leave_safe(self, n: int, recorder: FrameRecorder) -> None:
         """Never leave a torque command standing: a last disabled command, ESTOP if failed."""
@@ -204,7 +209,8 @@ class HostRuntime:
         if self.host.failed or self.host.mode == Mode.FAULT:
             frames.append(drivers.estop("SHUTDOWN"))
         for m in frames:
-            self._send_unrecorded_ok(m, recorder)
+            if self._send(m):  # the bench gets its safe command even if the recording failed
+                recorder.write(m, False)
 
     _bus_error = ""
     record_error = ""          # the first recording failure (e.g. ENOSPC), "" while all is well
