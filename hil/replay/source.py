@@ -21,6 +21,7 @@ import can
 from can.io.player import MESSAGE_READERS
 
 from hil.errors import TraceError
+from hil.replay.blf import LeanBLFReader
 
 # what each kind of odd frame is called in reports
 ERROR, REMOTE, FD, EXTENDED = "error frames", "remote frames", "FD frames", "extended-ID frames"
@@ -72,6 +73,8 @@ class Trace:
 
     def _open(self):
         try:
+            if self.path.suffix.lower() == ".blf":   # the format hil run writes: the lean reader
+                return LeanBLFReader(str(self.path))
             return can.LogReader(str(self.path))
         except Exception as exc:  # each reader raises its own kinds on a bad header
             raise TraceError(f"{self.path}: not a {self.format} trace: {_first_line(exc)}") from None
