@@ -5,8 +5,9 @@ For each rate (1 kHz, 5 kHz) and each load (idle; the other CPU busy-looping), i
 after the other on the same CPU for the same duration:
 
 - ours: a fresh Python process with the real-time grants it can get (SCHED_FIFO 80, pinned,
-  mlockall, gc frozen, optionally /dev/cpu_dma_latency=0), sleep-then-spin, a dummy tick
-  compute (or --compute MODULE:FUNC called with the tick index);
+  mlockall, gc frozen, optionally /dev/cpu_dma_latency=0), sleep-then-spin, and in each tick
+  the host's own work of ``hil run`` (HostTick.step on a lockstep trace's feedback, then the
+  recording; bus I/O is what it leaves out) or --compute dummy / MODULE:FUNC;
 - cyclictest -m -p 80 -t1 -a CPU -i INTERVAL -l N -q -h MAX (its histogram gives percentiles);
 
 and prints one table (what, ours, cyclictest, ratio ours/cyclictest) plus compute time against
@@ -62,9 +63,55 @@ def dummy_tick(k: int) -> float:
     return kt + kq + v
 
 
+class HostTickLoad:
+    """The host's own work in one tick of ``hil run``, bus I/O aside: ``HostTick.step`` on the
+    feedback a lockstep trace recorded for that tick, then the recording HostRuntime does (the
+    tick's frames to a BLF file, the signals.csv and timing.csv rows), into a temporary folder."""
+
+    def __init__(self, trace: Path):
+        import tempfile
+
+        import can
+
+        from hil.host.runtime import TIMING_COLUMNS
+        from hil.host.tick import HOST_COLUMNS, HostTick
+        from hil.record import CsvStream, FrameRecorder
+        from hil.replay.runinfo import run_info
+
+        s = run_info(trace).session
+        self.host = HostTick(s.settings, s.plant, s.cycle, s.scenario)
+        self.groups, rx = [], []
+        for m in can.LogReader(str(trace)):   # the feedback drained before each HOST_CMD
+            if m.is_rx:
+                rx.append(m)
+            elif m.arbitration_id == 0x080:
+                self.groups.append(rx)
+                rx = []
+        out = Path(tempfile.mkdtemp(prefix="bench-timing-"))
+        self.frames = FrameRecorder(out / "frames.blf")
+        self.signals = CsvStream(out / "signals.csv", HOST_COLUMNS)
+        self.timing = CsvStream(out / "timing.csv", TIMING_COLUMNS, fmt="%.1f")
+        self.n = 0
+
+    def __call__(self, k: int) -> None:
+        n = self.n
+        drained = self.groups[n % len(self.groups)]
+        out = self.host.step(n, drained)
+        for m in drained:
+            self.frames.write(m, True)
+        for m in out.frames:
+            self.frames.write(m, False)
+        if out.row is not None:
+            self.signals.write(out.row)
+        self.timing.write((n, k, 0.0, 0.0, 0.0))
+        self.n = n + 1
+
+
 def load_compute(spec: str | None):
-    if not spec:
+    if not spec or spec == "dummy":
         return dummy_tick
+    if spec.startswith("host:"):
+        return HostTickLoad(Path(spec[5:]))
     module, _, name = spec.partition(":")
     return getattr(importlib.import_module(module), name)
 
@@ -205,6 +252,14 @@ def bench(args) -> int:
         print("cyclictest not found (apt-get install -y rt-tests): our column only",
               file=sys.stderr)
     loads = ["idle"] + (["loaded"] if load_cpu is not None else [])
+    if args.compute == "host":   # one lockstep trace long enough for the fastest case
+        import tempfile
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from bench_replay import make_trace
+        trace_s = seconds * max(args.rates) / 1000 + 1
+        trace = make_trace(Path(tempfile.mkdtemp(prefix="bench-timing-")) / "sil", trace_s,
+                           "maneuver_120s" if trace_s <= 120 else "danish_seine")
+        args.compute = f"host:{trace}"
     cases = []
     for rate in args.rates:
         for load in loads:
@@ -321,7 +376,10 @@ def main(argv=None) -> int:
     p.add_argument("--cpu", type=int, help="CPU to measure on (default: the last one)")
     p.add_argument("--load-cpu", type=int, help="CPU to busy-loop in the loaded case")
     p.add_argument("--spin-us", type=float, default=200.0, help="spin window (200 µs)")
-    p.add_argument("--compute", help="MODULE:FUNC called with the tick index (default: dummy)")
+    p.add_argument("--compute", default="host",
+                   help="the tick's work: 'host' (HostTick.step on a lockstep trace, and the "
+                        "recording: the default), 'dummy' (a ~15 µs loop) or MODULE:FUNC called "
+                        "with the tick index")
     p.add_argument("--dma-latency", action=argparse.BooleanOptionalAction, default=True,
                    help="hold /dev/cpu_dma_latency=0 in both (cyclictest's default; on)")
     p.add_argument("--sleep-only", action="store_true",
