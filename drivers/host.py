@@ -27,7 +27,7 @@ from hil.errors import ProtocolError
 from drivers.codec import Codec, Values
 from drivers.mapping import Binding, DriverMapping, load_mapping
 from drivers.node import Node
-from drivers.receiver import Verdict
+from drivers.receiver import CommandWindow, Verdict
 
 DEFAULT_TIMEOUT_TICKS = 3
 
@@ -178,6 +178,33 @@ class HostDrivers(Node):
         self._plans = [self._plan(frame) for frame in self.mapping.command_frames]
         self._single = self._plans[0] if len(self._plans) == 1 else None
         self._estop = self.mapping.estop[0] if self.mapping.estop else None
+        self._answers_plausible(timeout_ticks)
+
+    def _answers_plausible(self, timeout_ticks: int) -> None:
+        """Feedback echoing the command tick is taken only as an answer to a command this host
+        sent within the link timeout (drivers.receiver, rules 7 and 9). A controller's frames
+        carry the echo under the name its mapped echo has."""
+        tick = next((b for b in self.mapping.command if b.domain == "tick"), None)
+        self._tick_modulus = tick.modulus if tick is not None else None
+        self._windows: dict[int, CommandWindow] = {}
+        if tick is None:
+            return
+        for ctl in (self.drive, self.load):
+            if ctl.echo is None:
+                continue
+            window = self._windows.setdefault(ctl.echo.modulus,
+                                              CommandWindow(ctl.echo.modulus, timeout_ticks))
+            for f in ctl.frames:
+                if any(s.name == ctl.echo.signal for s in self.codec[f].spec.signals):
+                    self.receiver.check_answers(f, ctl.echo.signal, window)
+
+    def note_sent(self, tick: int) -> None:
+        """The command of ``tick`` was sent (``command`` and ``command_payloads`` call this; a
+        replay of a recording calls it for each recorded command)."""
+        if self._tick_modulus is not None:
+            value = tick % self._tick_modulus
+            for window in self._windows.values():
+                window.sent(tick, value)
 
     def _plan(self, frame: str):
         """Precomputed for one command frame: its constants and (signal, argument index, n) of
@@ -206,7 +233,9 @@ class HostDrivers(Node):
         :raises drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
         """
         args = (tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)
-        return [self._encode(plan, args) for plan in self._plans]
+        payloads = [self._encode(plan, args) for plan in self._plans]
+        self.note_sent(tick)
+        return payloads
 
     def _encode(self, plan, args) -> tuple[int, bytes]:
         frame, constants, wrapped, scaled, plain = plan
@@ -230,6 +259,7 @@ class HostDrivers(Node):
                                       "use command_payloads()")
         frame_id, payload = self._encode(self._single, (tick, speed_ref, tl, drive_enable,
                                                         load_enable, ftc_enable))
+        self.note_sent(tick)
         return can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
                            dlc=len(payload), check=False)
 

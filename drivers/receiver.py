@@ -8,15 +8,31 @@ Order of the checks (the first that fails names the class):
 4. DLC other than the DBC's                                → ``WRONG_DLC``
 5. E2E CRC wrong (protected frames)                        → ``BAD_CRC``
 6. a raw value outside what the DBC min/max encode to      → ``OUT_OF_RANGE``
-7. cyclic protected frames: counter equal to the last one  → ``REPEATED_COUNTER``;
+7. answers (frames with a tick echo, once this node has sent a command): the echo names no
+   command sent in the last ``window + 1`` ticks                  → ``IMPLAUSIBLE_ECHO``
+8. cyclic protected frames: counter equal to the last one  → ``REPEATED_COUNTER``;
    counter further than the next one                       → ``SKIPPED_COUNTER`` (``lost`` = gap)
-8. otherwise                                               → ``GOOD``
+9. answers: the command named is not newer than the one the last good frame answered
+                                                           → ``IMPLAUSIBLE_ECHO``
+10. otherwise                                              → ``GOOD``
 
 Only a ``GOOD`` frame's values are used; for every other class the last good values keep their
 age. A frame whose CRC is good updates the counter reference even when it is dropped (its counter
 can be trusted), so one lost frame costs one dropped frame and the stream resynchronises on the
 next. Event frames (ESTOP, BENCH_CTRL: ``CycleTicks`` 0) are not sequence-checked: they are
 idempotent and a stop must act whatever its counter.
+
+Plausibility of answers (rules 7 and 9). A controller answers each command once, in order, with
+the low bits of the command's tick. A frame echoing a tick this node did not send in the last
+``window + 1`` ticks (the link timeout: an older answer would make the link lost anyway) is not
+an answer to it — random payloads (a babbling node) pass the CRC 1 time in 256 and the counter
+1 in 15, and this check takes a further (window + 1) / 2^bits of them; a frame answering a
+command no newer than the last good answer takes all but those still unanswered. Rule 7 comes
+before the counter check and leaves the counter reference alone (the frame is not believed to
+come from the controller; a CRC passed by chance must not desynchronise the real stream); rule 9
+comes after it, so a duplicated or reordered frame keeps its counter class. What was sent is
+:class:`CommandWindow`, kept by the sender (``drivers.host.HostDrivers``): the rule depends only
+on the node's own commands, never on a clock, so a replay of a recording classifies alike.
 """
 
 from __future__ import annotations
@@ -42,6 +58,7 @@ class Verdict(enum.Enum):
     REMOTE_FRAME = "remote frame"
     FD_FRAME = "FD frame"
     EXTENDED_ID = "extended ID"
+    IMPLAUSIBLE_ECHO = "echo of no recent command"
 
     # members are singletons, so identity is their hash; Enum's own hashes the name in Python,
     # a cost every counted frame paid twice
@@ -58,11 +75,54 @@ class Reception(NamedTuple):
 _GOOD = Verdict.GOOD
 
 
+class CommandWindow:
+    """The commands a node sent, as the answers to them echo them: for each echo value, the
+    tick of the last command that carried it. ``window`` is the link timeout in ticks.
+
+    An answer drained at tick k to the command of tick j is plausible when 0 <= k - j <=
+    window + 1 (j <= k - 1 when a tick drains before it sends; the answer's data age is then
+    k - 1 - j <= window). Echo values are looked up modulo their width, so the 8-bit echo and
+    the 16-bit command tick wrap as they like; ticks stay whole integers. With window + 1 of
+    2^bits or more the echo cannot tell the commands apart: every echo of the last 2^bits
+    commands is plausible.
+    """
+
+    __slots__ = ("modulus", "span", "armed", "_at")
+
+    def __init__(self, echo_modulus: int, window: int):
+        if echo_modulus < 2 or window < 0:
+            raise ValueError("echo_modulus must be at least 2 and window not negative")
+        self.modulus = echo_modulus
+        self.span = window + 1
+        self.armed = False                       # nothing sent yet: nothing to check against
+        self._at: list[int | None] = [None] * echo_modulus
+
+    def sent(self, tick: int, echo: int) -> None:
+        """The command of ``tick`` went out; its answers will echo ``echo``."""
+        self._at[echo % self.modulus] = tick
+        self.armed = True
+
+    def answered(self, echo, tick: int) -> int | None:
+        """Tick of the command an answer drained at ``tick`` with ``echo`` answers, or None if
+        no command sent in the window carried that echo."""
+        if type(echo) is not int:
+            if echo != echo or not float(echo).is_integer():   # NaN or a fraction: no echo
+                return None
+            echo = int(echo)
+        if not 0 <= echo < self.modulus:
+            return None
+        j = self._at[echo]
+        if j is None or not 0 <= tick - j <= self.span:
+            return None
+        return j
+
+
 class _Stream:
     """Per-frame reception state."""
 
     __slots__ = ("codec", "name", "dlc", "crc_byte", "crc", "decode_checked", "modulus",
-                 "sequenced", "counts", "last_counter", "last_values", "last_tick")
+                 "sequenced", "counts", "last_counter", "last_values", "last_tick",
+                 "echo_signal", "window", "last_answered")
 
     def __init__(self, codec, counts: Counter):
         spec = codec.spec
@@ -77,6 +137,11 @@ class _Stream:
         self.last_counter: int | None = None
         self.last_values: Values | None = None
         self.last_tick: int | None = None
+        # answers: the echo signal, the sender's CommandWindow, the command the last good
+        # frame answered (see Receiver.check_answers)
+        self.echo_signal: str | None = None
+        self.window: CommandWindow | None = None
+        self.last_answered: int | None = None
 
 
 class Receiver:
@@ -93,6 +158,13 @@ class Receiver:
             self._streams[fc.frame_id] = _Stream(fc, counts)
         self._known = set(codec.by_id)
         self.lost: Counter[str] = Counter()
+
+    def check_answers(self, name: str, echo_signal: str, window: CommandWindow) -> None:
+        """Frames ``name`` answer this node's commands and echo them in ``echo_signal``: check
+        them against ``window`` (rules 7 and 9 of the module docstring)."""
+        stream = self._streams[self.codec[name].frame_id]
+        stream.codec.spec.signal(echo_signal)  # KeyError for a signal the frame does not have
+        stream.echo_signal, stream.window = echo_signal, window
 
     def classify(self, msg, tick: int) -> Reception:
         """Classify ``msg`` (a ``can.Message`` or ``(arbitration_id, data)``) received at ``tick``."""
@@ -117,13 +189,24 @@ class Receiver:
         values = stream.decode_checked(data)
         lost = 0
         verdict = _GOOD
+        window = stream.window
+        answered = None
+        if window is not None and not window.armed:
+            window = None                       # nothing sent yet: no answer to check
         if values is None:
             verdict = Verdict.OUT_OF_RANGE
             if stream.sequenced:  # the CRC is good, so the counter is trustworthy if valid
-                counter = stream.codec.decode(data)[COUNTER_SIGNAL]
-                if counter < stream.modulus:
+                raw = stream.codec.decode(data)
+                counter = raw[COUNTER_SIGNAL]
+                if counter < stream.modulus and (
+                        window is None or window.answered(raw[stream.echo_signal], tick) is not None):
                     stream.last_counter = counter
-        elif stream.sequenced:
+            return self._count(verdict, name)
+        if window is not None:
+            answered = window.answered(values[stream.echo_signal], tick)
+            if answered is None:
+                return self._count(Verdict.IMPLAUSIBLE_ECHO, name)
+        if stream.sequenced:
             counter = values[COUNTER_SIGNAL]
             previous = stream.last_counter
             stream.last_counter = counter
@@ -137,6 +220,11 @@ class Receiver:
                     self.lost[name] += lost
         if verdict is not _GOOD:
             return self._count(verdict, name, lost)
+        if answered is not None:
+            previous = stream.last_answered
+            if previous is not None and answered <= previous:
+                return self._count(Verdict.IMPLAUSIBLE_ECHO, name)
+            stream.last_answered = answered
         stream.last_values = values
         stream.last_tick = tick
         self.counts[_GOOD] += 1
