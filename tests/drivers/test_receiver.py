@@ -149,3 +149,109 @@ def test_fuzz_never_raises_and_only_valid_crc_passes(frame_id, data, extended, r
         spec = PROTOCOL.by_id(frame_id)
         assert "HOST" in spec.receivers
         assert data[spec.crc_byte] == e2e_p01_crc(spec.data_id, data, spec.crc_byte)
+
+
+# -- plausibility of answers: the TickEcho must name a command this host sent ----------------
+# drivers/bench.dbc: HOST_CMD.Tick is the host tick modulo 2^16, every feedback frame's TickEcho
+# the low 8 bits of the Tick it answers. An answer drained at tick k to the command of tick j is
+# kept while its data age k - 1 - j is within the link timeout (profiles/host.yaml
+# supervisor.link_timeout_ticks, 3 by default; the supervisor loses a controller beyond it).
+
+def answer(echo_tick, counter=None, **changes):
+    """A DRIVE_FB with TickEcho = echo_tick mod 256 and a valid CRC from the reference."""
+    values = {**GOOD_FB, "TickEcho": echo_tick & 0xFF, "State": 2, "ShaftSpeed": 477.5,
+              **changes}
+    if counter is not None:
+        values["Counter"] = counter
+    return crafted("DRIVE_FB", **values)
+
+
+def commanded(host, ticks):
+    for k in ticks:
+        host.command(k, 0.0, 0.0, False, False, False)
+    return host
+
+
+@pytest.mark.parametrize("timeout,lag,verdict", [
+    (3, 0, Verdict.GOOD), (3, 3, Verdict.GOOD), (3, 4, Verdict.IMPLAUSIBLE_ECHO),
+    (3, 200, Verdict.IMPLAUSIBLE_ECHO),
+    (50, 50, Verdict.GOOD), (50, 51, Verdict.IMPLAUSIBLE_ECHO),
+])
+def test_an_answer_is_kept_while_its_command_is_within_the_link_timeout(timeout, lag, verdict):
+    host = commanded(HostDrivers(timeout_ticks=timeout), range(300, 600))  # sent up to 599
+    k = 600                                     # drained before the command of tick 600
+    assert host.receive(answer(k - 1 - lag, counter=1), k) is verdict
+    fb = host.feedback(k).drive
+    if verdict is Verdict.GOOD:
+        assert fb.answered_tick == k - 1 - lag and fb.speed == pytest.approx(50.0, abs=0.011)
+    else:
+        assert fb.link is Link.NEVER_SEEN and fb.speed is None       # nothing was used
+        assert host.receiver.frame_counts["DRIVE_FB"][verdict] == 1
+
+
+def test_an_echo_of_a_tick_never_sent_is_rejected():
+    # the host sent ticks 0..9 and 20..29 (a gap it never commanded): echo 15 names nothing
+    host = commanded(HostDrivers(timeout_ticks=20), [*range(10), *range(20, 30)])
+    assert host.receive(answer(15, counter=1), 30) is Verdict.IMPLAUSIBLE_ECHO
+    assert host.receive(answer(29, counter=1), 30) is Verdict.GOOD
+
+
+def test_the_echo_is_matched_across_the_8_and_16_bit_wraps(bench):
+    # ticks 65,530..65,545: HOST_CMD.Tick goes 65535 → 0, TickEcho 255 → 0 at host tick 65,536.
+    # The bench node reads the Tick from each HOST_CMD it got and echoes its low byte.
+    host = HostDrivers()
+    for k in range(65_530, 65_546):
+        cmd = host.command(k, 10.0, 0.0, True, True, False)
+        assert bench.receive(cmd, k) is Verdict.GOOD
+        fb = bench.drive_fb(bench.command.tick, **DRIVE)
+        assert host.receive(fb, k + 1) is Verdict.GOOD
+        assert host.feedback(k + 1).drive.answered_tick == k
+    # an answer to 65,535 (echo 255) drained at 65,546 is 10 ticks old: beyond 3
+    assert host.receive(answer(65_535, counter=2), 65_546) is Verdict.IMPLAUSIBLE_ECHO
+
+
+def test_an_answer_older_than_the_last_good_one_is_rejected():
+    # a controller answers each command once, in order (bench.dbc comment on HOST_CMD)
+    host = commanded(HostDrivers(), range(10))
+    assert host.receive(answer(9, counter=0), 10) is Verdict.GOOD
+    # in the window and in counter sequence, but answering a command before the last answer
+    assert host.receive(answer(8, counter=1, ShaftSpeed=-477.5), 10) \
+        is Verdict.IMPLAUSIBLE_ECHO
+    assert host.receive(answer(9, counter=2, ShaftSpeed=-477.5), 10) \
+        is Verdict.IMPLAUSIBLE_ECHO                                  # nor the same one again
+    fb = host.feedback(10).drive
+    assert fb.speed == pytest.approx(50.0, abs=0.011) and fb.answered_tick == 9
+    assert host.receiver.counts[Verdict.IMPLAUSIBLE_ECHO] == 2
+
+
+def test_a_duplicate_keeps_its_counter_class(bench):
+    host = commanded(HostDrivers(), range(5))
+    msg = bench.drive_fb(4, **DRIVE)
+    assert host.receive(msg, 5) is Verdict.GOOD
+    assert host.receive(msg, 5) is Verdict.REPEATED_COUNTER
+
+
+def test_an_implausible_frame_leaves_the_counter_reference_alone():
+    # a CRC passed by chance must not make the controller's next frame look repeated or skipped
+    host = commanded(HostDrivers(), range(10))
+    assert host.receive(answer(9, counter=3), 10) is Verdict.GOOD
+    host.command(10, 0.0, 0.0, False, False, False)
+    assert host.receive(answer(100, counter=4), 11) is Verdict.IMPLAUSIBLE_ECHO
+    assert host.receive(answer(10, counter=4, ShaftSpeed=-477.5), 11) is Verdict.GOOD
+    assert host.feedback(11).drive.speed == pytest.approx(-50.0, abs=0.011)
+
+
+def test_every_answer_frame_is_checked_the_slow_one_included(bench):
+    # DRIVE_FB2 and LOAD_FB carry a TickEcho too (bench.dbc)
+    host = commanded(HostDrivers(), range(10, 20))
+    for msg in (bench.drive_fb2(5, 0.0, 0.0, 60.0, 20.0), bench.load_fb(5, 0.0, 30.0, 0.0,
+                                                                         "RUNNING")):
+        assert host.receive(msg, 20) is Verdict.IMPLAUSIBLE_ECHO
+    for msg in (bench.drive_fb2(19, 0.0, 0.0, 60.0, 20.0), bench.load_fb(19, 0.0, 30.0, 0.0,
+                                                                          "RUNNING")):
+        assert host.receive(msg, 20) is Verdict.GOOD
+
+
+def test_before_its_first_command_the_host_has_nothing_to_check_against(host, bench):
+    # documented limit (drivers/receiver.py): the rule starts with the first command sent
+    assert host.receive(drive_fb(bench, 77), 0) is Verdict.GOOD
