@@ -20,7 +20,7 @@ or a recorder that missed it). Memory is bounded: one tick of frames plus held e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Iterator
 
 import can
@@ -33,7 +33,7 @@ ORDERS = ("auto", "recorded", "bus")
 _GIVE_UP_BAD = 64            # invalid command frames before the first valid one: another DBC
 
 
-@dataclass
+@dataclass(slots=True)   # one per tick: slots make it cheaper to build and read
 class TickGroup:
     k: int
     drained: list                 # frames the host drained at tick k, in order
@@ -139,12 +139,6 @@ def _read(fc, fields, signal: str, data: bytes) -> int | None:
     return int.from_bytes(data, "little") >> start & mask
 
 
-@dataclass
-class _Pending:
-    frames: list = field(default_factory=list)
-    answered: set = field(default_factory=set)   # main-answer IDs answering the previous tick
-
-
 def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
                 stats: GroupStats | None = None) -> Iterator[TickGroup]:
     """Yield one :class:`TickGroup` per host tick, in tick order (see the module docstring).
@@ -155,108 +149,123 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
         raise ValueError(f"order must be one of {ORDERS}, got {order!r}")
     st = stats if stats is not None else GroupStats()
     st.order = "" if order == "auto" else order
-    cmd_id, host_out, echo_of, main = wire.cmd_id, wire.host_out, wire.echo_of, wire.main_answers
-    echo_ids = wire.echo.keys()
+    cmd_id, host_out, main = wire.cmd_id, wire.host_out, wire.main_answers
+    # per echoing feedback ID: (dlc, CRC byte, CRC function, start, mask, modulus, frame codec,
+    # echo signal): the echo is read here straight from the payload (every frame passes here)
+    echo_fields = {i: (*wire._fields[i][:2], fc.crc, *wire._fields[i][2:], mod, fc, sig)
+                   for i, (fc, sig, mod) in wire.echo.items()}
     n_main = len(main)
     tmod, half = wire.tick_mod, wire.tick_mod // 2
     k_prev: int | None = None
     group: TickGroup | None = None       # the last command's tick, still taking extra output
-    pending = _Pending()                 # drained before the next command
+    p_frames: list = []                  # drained before the next command
+    p_answered: set = set()              # main-answer IDs among them answering the last command
     held: dict[int, list] = {}           # drain tick -> answers found before their command
 
-    def is_sent(m) -> bool:
-        if st.order == "recorded":
-            return m.is_rx is False
-        return m.arbitration_id in host_out
-
     def drain(k: int) -> list:
-        nonlocal pending
-        frames, answered = pending.frames, pending.answered
-        if k in held:
+        nonlocal p_frames, p_answered
+        frames, answered = p_frames, p_answered
+        if held and k in held:
             late_found = held.pop(k)
             frames = frames + late_found
             answered = answered | {m.arbitration_id for m in late_found
                                    if m.arbitration_id in main}
         if k_prev is not None and k == k_prev + 1 and len(answered) < n_main:
             st.unpaired += 1
-        pending = _Pending()
+        p_frames, p_answered = [], set()
         return frames
+
+    def command(m) -> list | None:
+        """A sent HOST_CMD: the groups it completes (None: not a usable command)."""
+        nonlocal k_prev, group
+        tick = wire.command_tick(m)
+        if tick is None:
+            st.bad_commands += 1
+            if st.commands == 0 and st.bad_commands >= _GIVE_UP_BAD:
+                raise ProtocolError(cmd_id, f"{st.bad_commands} {wire.cmd.name} frames with "
+                                            "a bad DLC or CRC and no valid one: recorded "
+                                            "with another CAN database?")
+            return None
+        if k_prev is None:
+            k = st.first_tick = tick
+        else:
+            d = (tick - k_prev + half) % tmod - half
+            if d <= 0:
+                st.duplicates += 1
+                return None
+            k = k_prev + d
+        done = [group] if group is not None else []
+        if k_prev is not None:
+            for kk in range(k_prev + 1, k):              # commands the trace lacks
+                st.missing += 1
+                done.append(TickGroup(kk, drain(kk), [], math.nan))
+        group = TickGroup(k, drain(k), [m], m.timestamp)
+        st.commands += 1
+        st.last_tick = k_prev = k
+        return done
 
     def place(m) -> list | None:
         """The groups completed by frame ``m``: None (most frames), or one or more (a gap)."""
-        nonlocal k_prev, group
-        if is_sent(m):
-            if m.arbitration_id != cmd_id:
-                if group is None:    # output before any command: nothing to attach it to
-                    st.before_first += 1
-                else:
-                    group.sent.append(m)
-                return None
-            tick = wire.command_tick(m)
-            if tick is None:
-                st.bad_commands += 1
-                if st.commands == 0 and st.bad_commands >= _GIVE_UP_BAD:
-                    raise ProtocolError(cmd_id, f"{st.bad_commands} {wire.cmd.name} frames with "
-                                                "a bad DLC or CRC and no valid one: recorded "
-                                                "with another CAN database?")
-                return None
-            if k_prev is None:
-                k = st.first_tick = tick
+        mid = m.arbitration_id
+        if (m.is_rx is False) if recorded else (mid in host_out):      # the host's output
+            if mid == cmd_id:
+                return command(m)
+            if group is None:    # output before any command: nothing to attach it to
+                st.before_first += 1
             else:
-                d = (tick - k_prev + half) % tmod - half
-                if d <= 0:
-                    st.duplicates += 1
-                    return None
-                k = k_prev + d
-            done = [group] if group is not None else []
-            if k_prev is not None:
-                for kk in range(k_prev + 1, k):              # commands the trace lacks
-                    st.missing += 1
-                    done.append(TickGroup(kk, drain(kk), [], math.nan))
-            group = TickGroup(k, drain(k), [m], m.timestamp)
-            st.commands += 1
-            st.last_tick = k_prev = k
-            return done
+                group.sent.append(m)
+            return None
         if k_prev is None:
             st.before_first += 1
-            pending.frames.append(m)
+            p_frames.append(m)
             return None
-        eo = echo_of(m) if m.arbitration_id in echo_ids else None
-        if eo is not None:
-            echo, mod = eo
-            j = k_prev - ((k_prev - echo) % mod)           # the latest command with this echo
-            if k_prev - j > mod // 2:
-                j += mod                                   # answers a command not seen yet
-            if j > k_prev:
-                held.setdefault(j + 1, []).append(m)
-                st.held += 1
-                return None
-            if j < st.first_tick:
-                st.orphans += 1
-            elif m.arbitration_id in main:
-                if j == k_prev:
-                    pending.answered.add(m.arbitration_id)
-                else:
-                    st.late += 1
-        pending.frames.append(m)
+        p_frames.append(m)
+        entry = echo_fields.get(mid)
+        if entry is None or m.is_error_frame or m.is_remote_frame or m.is_fd or m.is_extended_id:
+            return None
+        dlc, crc_byte, crc, start, mask, mod, fc, signal = entry
+        data = m.data
+        if len(data) != dlc or (crc_byte is not None and data[crc_byte] != crc(data)):
+            return None
+        echo = int.from_bytes(data, "little") >> start & mask if mask is not None \
+            else int(fc.decode(bytes(data))[signal])
+        j = k_prev - ((k_prev - echo) % mod)               # the latest command with this echo
+        if k_prev - j > mod // 2:
+            j += mod                                       # answers a command not seen yet
+        if j > k_prev:
+            p_frames.pop()
+            held.setdefault(j + 1, []).append(m)
+            st.held += 1
+        elif j < st.first_tick:
+            st.orphans += 1
+        elif mid in main:
+            if j == k_prev:
+                p_answered.add(mid)
+            else:
+                st.late += 1
         return None
 
-    early: list = []                     # frames before the order is known
-    for msg in frames:
-        if st.order == "":
+    recorded = st.order == "recorded"
+    it = iter(frames)
+    if st.order == "":
+        early: list = []                 # frames before the order is known
+        for msg in it:
             if msg.arbitration_id == cmd_id and wire.command_tick(msg) is not None:
                 st.order = "recorded" if msg.is_rx is False else "bus"
-                for m in early:
-                    done = place(m)
-                    if done:
-                        yield from done
-                early = []
-            else:
+                recorded = st.order == "recorded"
                 early.append(msg)
-                if len(early) > 200_000:
-                    raise ProtocolError(cmd_id, "no valid command frame in the first 200,000 "
-                                                "frames: not a host trace, or another DBC")
-                continue
+                break
+            early.append(msg)
+            if len(early) > 200_000:
+                raise ProtocolError(cmd_id, "no valid command frame in the first 200,000 "
+                                            "frames: not a host trace, or another DBC")
+        if st.order != "":
+            for m in early:
+                done = place(m)
+                if done:
+                    yield from done
+        early = []
+    for msg in it:
         done = place(msg)
         if done:
             yield from done
@@ -266,4 +275,4 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
                                     "recorded with another CAN database, or not a host trace")
     if group is not None:
         yield group
-    st.after_last += len(pending.frames) + sum(map(len, held.values()))
+    st.after_last += len(p_frames) + sum(map(len, held.values()))
