@@ -31,9 +31,8 @@ at 850 rpm, 13 % of the rated torque: left out, the motor would carry it on top 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from hil.config import param
 
@@ -66,8 +65,9 @@ class EmulationParams:
     derivative_tau: float = param(0.005, unit="s", gt=0, doc="filter time constant of the derivative estimator")
 
 
-@dataclass(frozen=True)
-class EmulationState:
+class EmulationState(NamedTuple):
+    """Immutable like a frozen dataclass; a NamedTuple because one is built every tick and
+    costs a third as much."""
     omega_prev: float = 0.0       # last measured speed (derivative estimator)
     domega_dt: float = 0.0        # last estimate
     tl: float = 0.0               # last TL reference sent
@@ -95,8 +95,9 @@ def emulation_step(p: EmulationParams, s: EmulationState, dt: float, omega: floa
     wanted = load_torque_reference(p.k, qp, p.jb, p.jt, domega, omega, p.ft, p.fb)
     step = p.tl_rate_max * dt
     tl = min(max(wanted, s.tl - step, -p.tl_max), s.tl + step, p.tl_max)
-    acted = not math.isclose(tl, wanted, rel_tol=0.0, abs_tol=1e-12)
-    # every field is new, so build the state outright (dataclasses.replace costs 3× as much)
-    s = EmulationState(omega_prev=omega, domega_dt=domega, tl=tl, wanted=wanted,
-                       guard_ticks=s.guard_ticks + acted, primed=True)
-    return s, tl, acted
+    # not math.isclose(tl, wanted, rel_tol=0.0, abs_tol=1e-12), without its keyword call: with
+    # rel_tol 0 it is "equal, or within abs_tol" (equal covers inf == inf, as isclose does)
+    acted = tl != wanted and not abs(tl - wanted) <= 1e-12
+    # positional: the fields in their order (omega_prev, domega_dt, tl, wanted, guard_ticks,
+    # primed)
+    return EmulationState(omega, domega, tl, wanted, s.guard_ticks + acted, True), tl, acted

@@ -63,6 +63,8 @@ class HostTick:
         self.stop_request = ""            # set by the runtime (signals); consumed by step()
         self.events: list[tuple[int, str]] = []   # (tick, text): the run's log
         self._next_event = 0
+        # trace time of the next scenario event (inf: none left): step() tests only this
+        self._next_event_t = scenario.events[0].t if scenario.events else math.inf
         self._ftc = False
         self._mode = Mode.INIT
 
@@ -70,8 +72,9 @@ class HostTick:
     def step(self, k: int, frames: Iterable) -> TickOutput:
         s, emu_p = self.s, self.s.emulation
         drivers = self.drivers
+        receive = drivers.receive
         for msg in frames:
-            drivers.receive(msg, k)
+            receive(msg, k)
         # the controllers' live records (feedback() would copy them into frozen snapshots)
         d, ld = drivers.drive, drivers.load
         dv, lv = d.si, ld.si
@@ -96,14 +99,18 @@ class HostTick:
 
         d_age, l_age = d.age(k), ld.age(k)
         d_state, l_state = dv.get("state"), lv.get("state")
+        # positional (a third of the keyword call's cost), in the field order of Observation:
+        # drive_seen, drive_age, drive_healthy, load_seen, load_age, load_healthy, omega,
+        # tl_request, finite, stop_request
         obs = Observation(
-            drive_seen=d_age is not None, drive_age=_fresh_age(d_age, d.answered_tick, k),
-            drive_healthy=d_state in _HEALTHY_DRIVE or d_state is None,
-            load_seen=l_age is not None, load_age=_fresh_age(l_age, ld.answered_tick, k),
-            load_healthy=l_state in _HEALTHY_DRIVE or l_state is None,
-            omega=omega, tl_request=wanted if running else 0.0, finite=finite, stop_request=stop)
+            d_age is not None, _fresh_age(d_age, d.answered_tick, k),
+            d_state in _HEALTHY_DRIVE or d_state is None,
+            l_age is not None, _fresh_age(l_age, ld.answered_tick, k),
+            l_state in _HEALTHY_DRIVE or l_state is None,
+            omega, wanted if running else 0.0, finite, stop)
         dec = self.supervisor.step(k, obs)
-        self._on_mode(k, dec)
+        if dec.mode != self._mode:
+            self._on_mode(k, dec)
 
         out: list[can.Message] = []
         if dec.cycle_running:
@@ -111,7 +118,8 @@ class HostTick:
             if acted and emu.guard_ticks == 1:
                 self.events.append((k, f"TL guard acted first: wanted {wanted:.3f} N·m, sent {tl:.3f} N·m"))
             self.vs = self.plant.ship_speed_step(self.vs, tp, rt, s.dt)
-            self._scenario_events(k, t_cycle, out)
+            if t_cycle >= self._next_event_t:
+                self._scenario_events(k, t_cycle, out)
         else:
             tl = 0.0
             self.emu = EmulationState()
@@ -160,14 +168,14 @@ class HostTick:
         self._mode = Mode.FAULT
 
     def _on_mode(self, k: int, dec: Decision) -> None:
-        if dec.mode != self._mode:
-            text = f"{self._mode.name} → {dec.mode.name}"
-            if dec.reason and dec.mode in (Mode.STOPPING, Mode.SAFE, Mode.FAULT):
-                text += f": {dec.reason}"
-            self.events.append((k, text))
-            if dec.mode == Mode.RUN:
-                self.k_run = k
-            self._mode = dec.mode
+        """The supervisor changed mode (step() calls this only then)."""
+        text = f"{self._mode.name} → {dec.mode.name}"
+        if dec.reason and dec.mode in (Mode.STOPPING, Mode.SAFE, Mode.FAULT):
+            text += f": {dec.reason}"
+        self.events.append((k, text))
+        if dec.mode == Mode.RUN:
+            self.k_run = k
+        self._mode = dec.mode
 
     def _scenario_events(self, k: int, t_cycle: float, out: list) -> None:
         events = self.scenario.events
@@ -189,6 +197,8 @@ class HostTick:
                 self.events.append((k, f"inject: {e.comm} on {e.target}"))
         if mask is not None:
             out.append(self.harness.phase_mask(mask))
+        self._next_event_t = (events[self._next_event].t if self._next_event < len(events)
+                              else math.inf)
 
     # -----------------------------------------------------------------------------------------
     @property

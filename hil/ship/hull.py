@@ -62,6 +62,11 @@ class HullParams:
     _x: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _y: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _d: tuple[float, ...] = field(init=False, repr=False, compare=False)  # PCHIP slopes
+    # the per-tick path's constants: ½ρ, √(g L) and ½ ρair A Ca (the same operations, in the
+    # same order, as written out in resistance(), so the values are bit for bit the same)
+    _half_rho: float = field(init=False, repr=False, compare=False)
+    _sqrt_gl: float = field(init=False, repr=False, compare=False)
+    _air: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if bool(self.cw_curve) == bool(self.towing_tank):
@@ -85,6 +90,9 @@ class HullParams:
         object.__setattr__(self, "_x", xs)
         object.__setattr__(self, "_y", ys)
         object.__setattr__(self, "_d", slopes)
+        object.__setattr__(self, "_half_rho", 0.5 * self.rho)
+        object.__setattr__(self, "_sqrt_gl", math.sqrt(G * self.length_m))
+        object.__setattr__(self, "_air", 0.5 * self.air_rho * self.air_area_m2 * self.air_ca)
 
 
 class ResistanceParts(NamedTuple):
@@ -136,15 +144,15 @@ def resistance(h: HullParams, vs: Any) -> Any:
     """Total resistance Rt [N] at ship speed Vs [m/s] (float or array), signed like Vs."""
     if isinstance(vs, _SCALAR):
         v = abs(vs)
-        q = 0.5 * h.rho * v * v
+        q = h._half_rho * v * v                       # ½ ρ v²
         if h.cw_curve:
             rn = max(v * h.length_m / h.nu, RN_MIN)
             cf = 0.075 / (math.log10(rn) - 2.0) ** 2
-            rt = q * h.wetted_area_m2 * (cf + _interp(h, v / math.sqrt(G * h.length_m)))
+            rt = q * h.wetted_area_m2 * (cf + _interp(h, v / h._sqrt_gl))   # Fn = v / √(g L)
         else:
             rt = _interp(h, v) * v * v
         if h.air_ca:
-            rt += 0.5 * h.air_rho * h.air_area_m2 * h.air_ca * v * v
+            rt += h._air * v * v                      # ½ ρair A Ca v²
         return rt if vs >= 0 else -rt
     return sum(resistance_parts(h, vs))
 
