@@ -23,7 +23,6 @@ import json
 import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -35,6 +34,7 @@ import pytest
 import yaml
 
 from hil.cli import main as hil_main
+from vcan_helpers import CAN_CHANNEL, Background, receivers, wait_until
 
 pytestmark = [
     pytest.mark.vcan,
@@ -43,7 +43,7 @@ pytestmark = [
 ]
 
 ROOT = Path(__file__).resolve().parents[2]
-CHANNEL = os.environ.get("HIL_CAN_CHANNEL", "vcan0")
+CHANNEL = CAN_CHANNEL
 BUS = f"socketcan:{CHANNEL}"
 HIL = [sys.executable, "-m", "hil"]
 RATE_HZ = 200
@@ -67,53 +67,9 @@ SCENARIO = {"description": "vcan test: phase 1 opens, then the drive reconfigure
 PHASE_1 = 0b00001            # OpenPhaseMask bit 0 = phase 1 (the DBC's comment)
 
 
-class Proc:
-    """A program started for the module: output in a file, SIGINT to stop it."""
-
-    def __init__(self, argv, log: Path, env=None):
-        self.argv, self.log = list(argv), log
-        with open(log, "wb") as out:
-            self.proc = subprocess.Popen(self.argv, stdout=out, stderr=subprocess.STDOUT,
-                                         stdin=subprocess.DEVNULL, cwd=ROOT,
-                                         env={**os.environ, **(env or {})})
-
-    def output(self) -> str:
-        return self.log.read_text(errors="replace")
-
-    def wait_line(self, pattern: str, timeout: float) -> str:
-        deadline = time.monotonic() + timeout
-        while not (found := re.search(pattern, self.output(), re.M)):
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                pytest.fail(f"{' '.join(self.argv[:4])} gave no {pattern!r} "
-                            f"(exit {self.proc.poll()}):\n{self.output()}")
-            time.sleep(0.05)
-        return found.group(0)
-
-    def stop(self, grace: float = 15.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(grace)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode
-
-
-def receivers() -> int:
-    """Receive-list entries on the channel (net/can/proc.c), as tests/vcan/conftest.py counts."""
-    names = ("rcvlist_all", "rcvlist_fil", "rcvlist_inv", "rcvlist_sff", "rcvlist_eff")
-    return sum(1 for n in names for line in Path("/proc/net/can", n).read_text().splitlines()
-               if line.split()[:1] == [CHANNEL])
-
-
-def wait_for(predicate, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while not (value := predicate()):
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(0.05)
-    return value
+def launch(argv, log: Path, env=None) -> Background:
+    """A program kept for the whole module, run from the repository's root."""
+    return Background(argv, log, env, cwd=ROOT)
 
 
 @pytest.fixture(scope="module")
@@ -162,10 +118,10 @@ class WireRun:
         self.tmp, self.out = tmp, tmp / "run"
         self.candump_log = tmp / "candump.log"
         base = receivers()
-        self.dump = Proc(["stdbuf", "-oL", "candump", "-L", CHANNEL], self.candump_log)
-        wait_for(lambda: receivers() > base, 10, "candump listening")
-        self.bench = Proc(bench_argv(files), tmp / "bench.out", ENV)
-        self.bench.wait_line(r"^hil bench: on ", 120)
+        self.dump = launch(["stdbuf", "-oL", "candump", "-L", CHANNEL], self.candump_log)
+        wait_until(lambda: receivers() > base, 10, "candump listening")
+        self.bench = launch(bench_argv(files), tmp / "bench.out", ENV)
+        self.bench.wait_output(r"^hil bench: on ", 120)
         self.stranger_sent = 0
         host_err = open(tmp / "host.err", "wb")
         with open(tmp / "host.out", "wb") as host_out, \
@@ -186,7 +142,7 @@ class WireRun:
         self.host_stdout = (tmp / "host.out").read_text()
         self.host_stderr = (tmp / "host.err").read_text()
         time.sleep(0.3)  # the emulator's answers to the host's last commands reach candump
-        self.dump.stop()
+        self.dump.stop(grace=15)
         self.summary = json.loads((self.out / "summary.json").read_text())
         self.log = list(can.LogReader(str(self.out / "frames.blf")))
         self.wire = list(can.LogReader(str(self.candump_log)))
@@ -196,8 +152,8 @@ class WireRun:
 def wire_run(tmp_path_factory, files):
     run = WireRun(tmp_path_factory.mktemp("wire"), files)
     yield run
-    run.bench.stop()
-    run.dump.stop()
+    run.bench.stop(grace=15)
+    run.dump.stop(grace=15)
 
 
 def answered(log: list[can.Message]) -> tuple[int, set[int]]:
@@ -313,12 +269,12 @@ def test_emulator_answers_replayed_commands_and_counts_malformed_ones(wire_run, 
     play.write_text("".join(f"({m.timestamp - t0 + 1:.6f}) {CHANNEL} 080#{bytes(m.data).hex().upper()}\n"
                             for m in window))
     base = receivers()
-    listen = Proc(["stdbuf", "-oL", "candump", "-L", f"{CHANNEL},180:7FF,190:7FF"],
+    listen = launch(["stdbuf", "-oL", "candump", "-L", f"{CHANNEL},180:7FF,190:7FF"],
                   tmp_path / "answers.log")
-    wait_for(lambda: receivers() > base, 10, "candump listening")
+    wait_until(lambda: receivers() > base, 10, "candump listening")
     subprocess.run(["canplayer", "-I", str(play)], check=True, timeout=30)
     last_echo = decode(window[-1])["Tick"] % 256
-    listen.wait_line(rf"^\(.*\) {CHANNEL} 190#....{last_echo:02X}", 10)
+    listen.wait_output(rf"^\(.*\) {CHANNEL} 190#....{last_echo:02X}", 10)
     # cansend: a HOST_CMD with a wrong DLC, one with a bad CRC (the last replayed command with
     # its CRC byte inverted), and a stranger; none may be answered
     bad_crc = bytearray(window[-1].data)
@@ -326,7 +282,7 @@ def test_emulator_answers_replayed_commands_and_counts_malformed_ones(wire_run, 
     for text in ("080#0102030405", f"080#{bad_crc.hex().upper()}", "123#DEADBEEF"):
         subprocess.run(["cansend", CHANNEL, text], check=True, timeout=10)
     time.sleep(1.0)
-    listen.stop()
+    listen.stop(grace=15)
     answers = list(can.LogReader(str(tmp_path / "answers.log")))
     for fid in (DRIVE_FB, LOAD_FB):
         echoes = [decode(m)["TickEcho"] for m in answers if m.arbitration_id == fid]
@@ -334,7 +290,7 @@ def test_emulator_answers_replayed_commands_and_counts_malformed_ones(wire_run, 
         assert echoes == [decode(m)["Tick"] % 256 for m in window], fid
     # the emulator's final counts line: every good command answered (the run's and the
     # replayed ones), the two malformed commands counted by class, the stranger never seen
-    assert r.bench.stop() == 0
+    assert r.bench.stop(grace=15) == 0
     line = next(ln for ln in r.bench.output().splitlines() if ln.startswith("hil bench: stopped"))
     assert f"{answered_before + len(window):,} commands answered" in line, line
     rejected = ast.literal_eval(line.split("rejected frames: ", 1)[1])
