@@ -33,6 +33,7 @@ import json
 import os
 import random
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -48,6 +49,7 @@ if str(ROOT) not in sys.path:
 from drivers.busload import frame_bits  # noqa: E402
 from drivers.dbc import load_protocol  # noqa: E402
 from drivers.host import HostDrivers  # noqa: E402
+from drivers.receiver import Verdict  # noqa: E402
 
 MULTICAST = "udp_multicast:239.74.163.2"   # python-can's default IPv4 group (tools/netns)
 BITRATE = 1_000_000                        # DESIGN.md default bit rate
@@ -144,15 +146,42 @@ def read_sent(path: Path) -> set[tuple[int, bytes]]:
     return out
 
 
-def garbage_used(frames_log: Path, sent: set[tuple[int, bytes]]) -> tuple[int, int]:
+def garbage_used(frames_log: Path, sent: set[tuple[int, bytes]],
+                 link_timeout_ticks: int = 3) -> tuple[int, int]:
     """(good frames of the host that the babbler sent, good frames) by classifying the host's
-    received frames again, in the order it received them, with the host's reception rules."""
-    drivers = HostDrivers()
+    received frames again with the host's reception rules, tick by tick as its recording holds
+    them: the frames it drained at tick k, then its HOST_CMD of tick k (noted as sent after the
+    drain, as the host tick does: the answers' plausibility depends on the commands sent).
+
+    Not hil.replay.ticks: it pairs answers with commands by their TickEcho and moves a frame
+    echoing a command not yet sent to a later drain, which garbage echoes do at random."""
+    from hil.replay.ticks import Wire
+
+    drivers = HostDrivers(timeout_ticks=link_timeout_ticks)
+    wire = Wire(drivers.mapping)
     used = good = 0
-    for k, msg in enumerate(m for m in can.LogReader(str(frames_log)) if m.is_rx):
-        if drivers.receive(msg, k).name == "GOOD":
-            good += 1
-            used += (msg.arbitration_id, bytes(msg.data)) in sent
+    drained: list = []
+    k = None
+
+    def classify(at: int) -> None:
+        nonlocal used, good
+        for msg in drained:
+            if drivers.receive(msg, at) is Verdict.GOOD:
+                good += 1
+                used += (msg.arbitration_id, bytes(msg.data)) in sent
+        drained.clear()
+
+    for msg in can.LogReader(str(frames_log)):
+        if msg.is_rx:
+            drained.append(msg)
+            continue
+        tick = wire.command_tick(msg) if msg.arbitration_id == wire.cmd_id else None
+        if tick is None:
+            continue                      # ESTOP, BENCH_CTRL: no tick
+        k = tick if k is None else k + (tick - k) % wire.tick_mod
+        classify(k)
+        drivers.note_sent(k)
+    classify(k + 1 if k is not None else 0)
     return used, good
 
 
@@ -161,10 +190,13 @@ def _hil() -> list[str]:
     return [sys.executable, "-m", "hil"]
 
 
-def _host_profile(tmp: Path, rate: float) -> Path:
+def _host_profile(tmp: Path, rate: float, link_timeout_ticks: int | None = None) -> Path:
     text = (ROOT / "profiles" / "host.yaml").read_text(encoding="utf-8")
     lines = [f"rate_hz: {rate:g}" if line.startswith("rate_hz:") else line
              for line in text.splitlines()]
+    if link_timeout_ticks:
+        lines = [f"  link_timeout_ticks: {link_timeout_ticks}"
+                 if line.strip().startswith("link_timeout_ticks:") else line for line in lines]
     path = tmp / "host.yaml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -181,10 +213,16 @@ def _wait_line(proc_log: Path, text: str, timeout: float = 30.0) -> None:
 
 
 def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float | None,
-            seed: int, cpus: tuple[str, str] | None, share: float = 0.5) -> dict:
-    """hil bench + hil run (+ a babbler): the host's summary and what it used."""
+            seed: int, cpus: tuple[str, str] | None, share: float = 0.5,
+            link_timeout_ticks: int | None = None, rt: bool = True,
+            host_timeout: float | None = None) -> dict:
+    """hil bench + hil run (+ a babbler): the host's summary and what it used.
+    ``link_timeout_ticks`` replaces the host profile's (None: the shipped one); ``rt=False``
+    runs bench and host without SCHED_FIFO (a one-CPU guest: a real-time spin there starves
+    the other processes); ``host_timeout``: wall seconds ``hil run`` may take (default: the
+    run plus 60 s)."""
     tmp.mkdir(parents=True)
-    host_yaml = _host_profile(tmp, rate)
+    host_yaml = _host_profile(tmp, rate, link_timeout_ticks)
     pin = (lambda which: ["taskset", "-c", which]) if cpus and shutil.which("taskset") else \
         (lambda which: [])
     procs = []
@@ -200,9 +238,11 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
     try:
         # the bench stands in for controllers with their own CPUs: give it real-time priority
         # (root only) so that other load on this machine does not starve it
-        fifo = ["chrt", "-f", "70"] if os.geteuid() == 0 and shutil.which("chrt") else []
+        fifo = ["chrt", "-f", "70"] if rt and os.geteuid() == 0 and shutil.which("chrt") else []
+        no_rt = [] if rt else ["--no-rt"]
         bench_log = start(fifo + _hil() + ["bench", "--bus", bus, "--rate", f"{rate:g}", "--mechanical",
-                                    "--idle-exit", "60"], "bench", cpus[0] if cpus else "")
+                                           "--idle-exit", "60"] + no_rt,
+                          "bench", cpus[0] if cpus else "")
         _wait_line(bench_log, "hil bench: on")
         sent_log = tmp / "babble-sent.txt"
         if babble_fps:
@@ -215,11 +255,11 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
         out = tmp / "run"
         host_argv = _hil() + ["run", "--bus", bus, "--host", str(host_yaml),
                               "--cycle", "maneuver_120s", "--duration", f"{seconds:g}",
-                              "--out", str(out)]
+                              "--out", str(out)] + no_rt
         if cpus:
             host_argv += ["--cpu", cpus[1]]
         done = subprocess.run(host_argv, cwd=ROOT, capture_output=True, text=True,
-                              timeout=seconds + 60)
+                              timeout=host_timeout or seconds + 60)
     finally:
         for p, f in reversed(procs):
             if p.poll() is None:
@@ -234,47 +274,65 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
     summary["host_exit"] = done.returncode
     summary["host_stderr"] = done.stderr.strip().splitlines()[-1:] if done.stderr.strip() else []
     if babble_fps and sent_log.exists():
-        summary["garbage_used"], summary["good"] = garbage_used(out / "frames.blf", read_sent(sent_log))
+        summary["garbage_used"], summary["good"] = garbage_used(
+            out / "frames.blf", read_sent(sent_log), _link_timeout(host_yaml))
         summary["babble"] = (tmp / "babble.out").read_text().strip().splitlines()[-1]
     else:
         summary["garbage_used"], summary["good"] = 0, None
     return summary
 
 
+def _link_timeout(host_yaml: Path) -> int:
+    """The link timeout a host profile gives (the plausibility window of the answers)."""
+    from hil.host.config import load_host_file
+    return load_host_file(host_yaml).supervisor.link_timeout_ticks
+
+
 def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
-                 cpus: tuple[str, str] | None, share: float = 0.5) -> int:
+                 cpus: tuple[str, str] | None, share: float = 0.5,
+                 link_timeout_ticks: int | None = None, rt: bool = True) -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="babble-") as tmp:
         for r in range(rounds):
             for flooded in (False, True):
                 name = f"{'flood' if flooded else 'quiet'}{r}"
                 s = one_run(Path(tmp) / name, bus, rate, seconds, fps if flooded else None,
-                            seed=r + 1, cpus=cpus, share=share)
+                            seed=r + 1, cpus=cpus, share=share,
+                            link_timeout_ticks=link_timeout_ticks, rt=rt)
                 rows.append((flooded, s))
                 sch = s["scheduler"]
                 print(f"  {name}: {s['ticks']} ticks, missed {sch['missed_deadlines']}, "
                       f"p99 {sch['lateness_us']['p99']:.0f} µs, ended {s['final_mode']} "
                       f"({s['reason']})", flush=True)
+    timeout = link_timeout_ticks or _link_timeout(ROOT / "profiles" / "host.yaml")
     print(f"\nbabble side by side: {bus}, host at {rate:g} Hz, {seconds:g} s per run, "
-          f"flood {fps:.0f} frames/s, {100 * share:.0f} % of them on the consumed IDs\n")
+          f"flood {fps:.0f} frames/s, {100 * share:.0f} % of them on the consumed IDs, "
+          f"link timeout {timeout} ticks{'' if link_timeout_ticks else ' (shipped)'}\n")
     print("| run | ticks | missed deadlines | lateness p99 / p99.9 µs | drain limited | rejected "
-          "frames | garbage used | ended |")
+          "frames (of them implausible echo) | garbage used | ended |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for flooded, s in rows:
         sch, c = s["scheduler"], s["counts"]
         rejected = sum(v for k, v in s["frame_counts"].items() if k != "GOOD")
+        echo = s["frame_counts"].get("IMPLAUSIBLE_ECHO", 0)
         print(f"| {'flood' if flooded else 'quiet'} | {s['ticks']} | {sch['missed_deadlines']} | "
               f"{sch['lateness_us']['p99']:.0f} / {sch['lateness_us']['p99.9']:.0f} | "
-              f"{c.get('drain_limited', 0)} | {rejected:,} + {c.get('filtered', 0):,} filtered | "
+              f"{c.get('drain_limited', 0)} | {rejected:,} ({echo:,}) + "
+              f"{c.get('filtered', 0):,} filtered | "
               f"{s['garbage_used'] if flooded else '–'} | {s['final_mode']}: {s['reason']} |")
+        if flooded and s["good"] is not None and s["good"] != s["frame_counts"].get("GOOD", 0):
+            print(f"  note: re-classified {s['good']:,} good frames, the host counted "
+                  f"{s['frame_counts'].get('GOOD', 0):,}")
     quiet = sum(s["scheduler"]["missed_deadlines"] for f, s in rows if not f)
     loud = sum(s["scheduler"]["missed_deadlines"] for f, s in rows if f)
     used = sum(s["garbage_used"] for f, s in rows if f)
     tq = sum(s["ticks"] for f, s in rows if not f)
     tl = sum(s["ticks"] for f, s in rows if f)
+    mq = statistics.median(s["scheduler"]["missed_deadlines"] for f, s in rows if not f)
+    ml = statistics.median(s["scheduler"]["missed_deadlines"] for f, s in rows if f)
     print(f"\nmissed deadlines: quiet {quiet} in {tq:,} ticks ({1e3 * quiet / max(tq, 1):.2f} per 1000), "
           f"flooded {loud} in {tl:,} ticks ({1e3 * loud / max(tl, 1):.2f} per 1000); "
-          f"garbage values used {used}")
+          f"median per run: quiet {mq:g}, flooded {ml:g}; garbage values used {used}")
     return 0
 
 
@@ -292,12 +350,18 @@ def main(argv=None) -> int:
     ap.add_argument("--rate", type=float, default=1000.0, help="host tick rate, Hz (side by side)")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--cpus", default="0,1", help="BENCH_AND_BABBLER,HOST CPUs ('' : no pinning)")
+    ap.add_argument("--link-timeout-ticks", type=int, default=None,
+                    help="side by side: the host's link timeout (default: profiles/host.yaml's); "
+                         "loosen it where VM stalls delay the emulator's answers")
+    ap.add_argument("--no-rt", action="store_true",
+                    help="side by side: bench and host without SCHED_FIFO (a one-CPU guest)")
     args = ap.parse_args(argv)
     fps = args.fps if args.fps is not None else saturation_fps()
     if args.side_by_side:
         cpus = tuple(args.cpus.split(",")) if args.cpus else None
         return side_by_side(args.bus or MULTICAST, args.rate, args.seconds or 10.0, args.rounds,
-                            fps, cpus, args.consumed_share)
+                            fps, cpus, args.consumed_share, args.link_timeout_ticks,
+                            not args.no_rt)
     if not args.bus:
         ap.error("--bus is required for the flood")
     return flood(args.bus, fps, args.seconds, args.seed, args.log, args.consumed_share)

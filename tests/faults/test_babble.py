@@ -17,13 +17,16 @@ from __future__ import annotations
 
 import math
 import random
+import time
 
 import pytest
 
 import babble
 import fault_matrix as fm
+from drivers.bench_node import BenchNode
 from drivers.bus import open_bus
 from drivers.host import HostDrivers
+from drivers.receiver import Verdict
 
 TICK_FLOOD = 7
 
@@ -64,10 +67,16 @@ def test_a_flood_of_garbage_on_the_consumed_ids_is_counted_never_used(tmp_path):
     # (but for the last tick's burst, sent after the last drain)
     assert 0 <= (b.count - b.count_consumed) - result.counts.filtered <= TICK_FLOOD
     assert result.counts.drained >= b.count_consumed
-    # garbage that passed every check is rare (below); all the rest was rejected, and the run
-    # ended in a state the design allows, never left running
+    # garbage that passed every check is rare (below); all the rest was rejected
     assert rejected >= 0.95 * b.count_consumed
-    assert host.mode.name in ("SAFE", "FAULT")
+    # the frames the host took, classified again from its recording tick by tick, are as many
+    # as it counted, and none is a frame the babbler sent: with the echo rule the garbage that
+    # passes E2E profile 1 (1 in ~11,000, below) is cut by at least (timeout + 1) / 256 = 1/64,
+    # ~5,600 garbage frames here. Nothing it took spoiled the run: it ends at its cycle's end.
+    used, good = babble.garbage_used(tmp_path / "run" / "frames.blf", b.sent,
+                                     host.s.supervisor.link_timeout_ticks)
+    assert good == host.drivers.receiver.counts[Verdict.GOOD] and used == 0
+    assert host.mode.name == "SAFE" and host.reason == "cycle complete", host.reason
 
 
 # ----------------------------------------------------------------------------------------------
@@ -130,13 +139,72 @@ def test_random_frames_pass_the_reception_rules_only_at_the_e2e_profile_1_rate()
     assert abs(accepted - expected) < 5 * math.sqrt(expected), (accepted, expected)
 
 
+# The host's plausibility rule (drivers/receiver.py, rules 7 and 9; drivers/bench.dbc: TickEcho
+# is the low 8 bits of the HOST_CMD Tick answered): a frame drained at tick k is taken only as an
+# answer to one of the commands of ticks k - 1 - timeout .. k - 1 (timeout + 1 of the 256 values
+# the field holds), newer than the one the last frame taken of that ID answered. Conditioned on
+# a good CRC (set with the independent CRC above), a random payload is then taken with
+# probability p_range / 16 * (commands still allowed) / 256; the allowed set is tracked here.
+ECHO_START = {0x180: 16, 0x181: 20, 0x190: 16}   # bench.dbc: SG_ TickEcho start bits
+
+
+@pytest.mark.parametrize("timeout", [3, 12])
+def test_random_frames_with_a_good_crc_pass_the_echo_rule_at_its_combinatorial_rate(timeout):
+    rng = random.Random(23 + timeout)
+    drivers = HostDrivers(timeout_ticks=timeout)
+    ids = sorted(RANGES)
+    # one genuine answer per ID first, so that every stream has a counter reference
+    bench = BenchNode()
+    bench.receive(drivers.command(0, 0.0, 0.0, False, False, False), 0)
+    for msg in bench.answer(0, drive=dict(speed=0.0, torque=0.0, state="READY",
+                                          open_phase_mask=0, ftc_active=False),
+                            load=dict(i_a=0.0, v_a=0.0, torque=0.0, state="READY"),
+                            drive_slow=dict(iq_main=0.0, iq_sec=0.0, v_dc=60.0, winding_temp=20.0)):
+        assert drivers.receive(msg, 1).name == "GOOD"
+    last = dict.fromkeys(ids, 0)                 # command the last frame taken answered
+    expected, accepted = 0.0, 0
+    for k in range(1, 15_001):
+        for _ in range(10):
+            frame_id = rng.choice(ids)
+            data = bytearray(rng.randbytes(8))
+            did = DATA_ID[frame_id]
+            data[0] = _crc8_bitwise(bytes((did & 0xFF, did >> 8)) + bytes(data[1:]))
+            allowed = [j for j in range(max(0, k - 1 - timeout), k) if j > last[frame_id]]
+            expected += _p_range(frame_id) / 16 * len(allowed) / 256
+            if drivers.receive((frame_id, bytes(data)), k).name == "GOOD":
+                accepted += 1
+                echo = _field(bytes(data), ECHO_START[frame_id], 8, False)
+                answered = [j for j in allowed if j % 256 == echo]
+                assert answered, (k, echo)        # never an echo outside what is allowed
+                last[frame_id] = answered[0]
+        drivers.command(k, 0.0, 0.0, False, False, False)
+    # Poisson: 5 sigma either side (≈ 70 frames of 150,000 at timeout 3, ≈ 220 at 12)
+    assert abs(accepted - expected) < 5 * math.sqrt(expected), (accepted, expected)
+
+
+# The guest (tools/vcan: user-mode Linux, one CPU) runs this at its reduced rate as
+# tests/vcan/test_vcan_hil.py does: 200 Hz, bench and host without SCHED_FIFO (a real-time spin
+# on the only CPU starves the other processes: this test once ran into one_run's 62 s limit
+# under the flood), 100 ticks (0.5 s) before a controller counts as lost (the guest stalls).
+# The flood is 1,000 frames/s, 5 per 5 ms tick, half on the consumed IDs: 1,000 garbage frames
+# on them in the 2 s run, where the rules without the echo check would take one in ~11,000.
+GUEST_RATE_HZ, GUEST_LINK_TIMEOUT, GUEST_FPS, GUEST_RUN_S = 200.0, 100, 1000.0, 2.0
+GUEST_WALL_S = 45          # bench start, host start-up, 2 s run, ramp-down, in the slow guest
+
+
 @pytest.mark.vcan
 def test_flood_on_vcan_in_the_guest_is_counted_and_the_run_ends_as_designed(tmp_path):
     """Two processes and a babbler on a real SocketCAN bus (kernel receive filters), at the
-    guest's reduced rate: the host keeps running to the end of its cycle."""
-    s = babble.one_run(tmp_path / "flood", "socketcan:vcan0", rate=200.0, seconds=2.0,
-                       babble_fps=2000.0, seed=5, cpus=None)
-    assert s["final_mode"] in ("SAFE", "FAULT")
+    guest's reduced rate: the host runs its cycle to the end, counts the flood and uses none."""
+    t0 = time.monotonic()
+    s = babble.one_run(tmp_path / "flood", "socketcan:vcan0", rate=GUEST_RATE_HZ,
+                       seconds=GUEST_RUN_S, babble_fps=GUEST_FPS, seed=5, cpus=None,
+                       link_timeout_ticks=GUEST_LINK_TIMEOUT, rt=False,
+                       host_timeout=GUEST_WALL_S)
+    wall = time.monotonic() - t0
+    assert s["host_exit"] == 0 and s["final_mode"] == "SAFE", (s["reason"], s["host_stderr"])
+    assert s["reason"] == "cycle complete"
     rejected = sum(v for k, v in s["frame_counts"].items() if k != "GOOD")
     assert rejected > 0                                    # the flood reached the host...
-    assert s["garbage_used"] <= 3                          # ...and was not used (E2E-1 rate)
+    assert s["good"] and s["garbage_used"] == 0            # ...and none of it was used
+    assert wall < GUEST_WALL_S + 15, wall
