@@ -114,6 +114,8 @@ class Supervisor:
                 self._enter(k, Mode.STOPPING, trip or o.stop_request, failed=bool(trip))
             elif self.mode == _ARMED and k - self.since >= p.arm_ticks:
                 self._enter(k, Mode.RUN, "")
+            elif self.mode == _RUN:
+                return _RUN_DECISION     # the usual tick: what _decide would return
         elif self.mode == _STOPPING:
             cap = self._ramp_cap(k)
             if (cap == 0.0 and abs(o.omega) < p.stopped_speed) or k - self.since >= p.stop_timeout_ticks:

@@ -35,6 +35,7 @@ _ESTOP_REASON = {"drive controller lost": "DRIVE_LOST", "over-speed": "OVERSPEED
 # the modes step() compares with every tick, as module names (``Mode.X`` costs ~70 ns: it goes
 # through EnumType.__getattr__ in Python 3.11)
 _RUN, _STOPPING, _FAULT = Mode.RUN, Mode.STOPPING, Mode.FAULT
+_IDLE = EmulationState()          # the emulation outside the cycle (immutable: built once)
 
 
 class TickOutput(NamedTuple):      # immutable like a frozen dataclass, a third of its cost
@@ -109,7 +110,8 @@ class HostTick:
             l_state in _HEALTHY_DRIVE or l_state is None,
             omega, wanted if running else 0.0, finite, stop)
         dec = self.supervisor.step(k, obs)
-        if dec.mode != self._mode:
+        mode = dec.mode
+        if mode != self._mode:
             self._on_mode(k, dec)
 
         out: list[can.Message] = []
@@ -122,18 +124,19 @@ class HostTick:
                 self._scenario_events(k, t_cycle, out)
         else:
             tl = 0.0
-            self.emu = EmulationState()
-            if dec.mode == _STOPPING:
+            self.emu = _IDLE
+            if mode == _STOPPING:
                 self.vs = self.plant.ship_speed_step(self.vs, tp, rt, s.dt)  # the ship coasts
-        speed_ref = max(-dec.speed_ref_cap, min(dec.speed_ref_cap, w_ref))
-        if dec.mode == _STOPPING:
-            speed_ref = math.copysign(dec.speed_ref_cap, omega)
+        cap = dec.speed_ref_cap
+        speed_ref = max(-cap, min(cap, w_ref))
+        if mode == _STOPPING:
+            speed_ref = math.copysign(cap, omega)
         if dec.zero_tl:
             tl = 0.0
         out.insert(0, self._command(k, speed_ref, tl, dec))
         if dec.estop:
             out.append(drivers.estop(_estop_reason(dec.reason)))
-        elif self._mode == _FAULT and dec.mode != _FAULT:  # the encoder refused a value
+        elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
             out.append(drivers.estop(_estop_reason(self.reason)))
 
         row = None
@@ -142,9 +145,9 @@ class HostTick:
             row = (t_cycle, rad_s_to_rpm(w_ref), rad_s_to_rpm(omega), math.nan, motor_torque * k_inv,
                    m_s_to_kt(self.vs), qp, tp, rt, rt * self.vs, omega * qp, j,
                    tl, lv.get("torque", math.nan), lv.get("i_a", math.nan), motor_torque,
-                   int(dec.mode),
+                   int(mode),
                    emu.guard_ticks)
-        return TickOutput(out, row, dec.mode)
+        return TickOutput(out, row, mode)
 
     # -----------------------------------------------------------------------------------------
     def _command(self, k: int, speed_ref: float, tl: float, dec: Decision) -> can.Message:

@@ -36,12 +36,21 @@ _EXACT_TICKS = 1 << 53                       # integers a float holds exactly
 _ID_MASK, _EXT = 0x1FFFFFFF, _blf.CAN_MSG_EXT
 _REMOTE, _TX = _blf.REMOTE_FLAG, _blf.DIR
 _TEN_MICS = _blf.TIME_TEN_MICS
+# the attributes Message.__init__ sets; another python-can that adds one makes the lean path
+# step aside (every object then goes to python-can's parser) rather than yield half-built frames
+_MESSAGE_SLOTS = {"timestamp", "arbitration_id", "is_extended_id", "is_remote_frame",
+                  "is_error_frame", "channel", "is_fd", "is_rx", "bitrate_switch",
+                  "error_state_indicator", "data", "dlc"}
+_LEAN = set(can.Message.__slots__) - {"__weakref__"} == _MESSAGE_SLOTS
 
 
 class LeanBLFReader(_blf.BLFReader):
     """``can.BLFReader`` with a lean path for classic frames (see the module docstring)."""
 
     def _parse_data(self, data: bytes) -> Iterator[can.Message]:
+        if not _LEAN:
+            yield from super()._parse_data(data)
+            return
         unpack, size = _CLASSIC_V1.unpack_from, _CLASSIC_V1.size
         parse_one = super()._parse_data
         new, Message = can.Message.__new__, can.Message
@@ -49,7 +58,7 @@ class LeanBLFReader(_blf.BLFReader):
         max_pos = len(data)
         pos = 0
         while True:
-            self._pos = pos
+            self._pos = here = pos                   # where a tail would be kept from
             if not data.startswith(b"LOBJ", pos):    # padding before the object (as python-can)
                 try:
                     pos = data.index(b"LOBJ", pos, pos + 8)
@@ -57,7 +66,6 @@ class LeanBLFReader(_blf.BLFReader):
                     if pos + 8 > max_pos:
                         return
                     raise _blf.BLFParseError("Could not find next object") from None
-                self._pos = pos
             if pos + size <= max_pos:
                 (_, _, version, obj_size, obj_type, tflags, _, _, ticks,
                  channel, flags, dlc, can_id, payload) = unpack(data, pos)
@@ -81,12 +89,13 @@ class LeanBLFReader(_blf.BLFReader):
                 m.is_rx = not flags & _TX
                 m.bitrate_switch = False
                 m.error_state_indicator = False
-                m.data = bytearray() if remote else bytearray(payload[:dlc])
+                m.data = bytearray() if remote else \
+                    bytearray(payload if dlc == 8 else payload[:dlc])
                 m.dlc = dlc
                 yield m
             else:                                    # python-can parses this one object
                 try:
                     yield from parse_one(data[pos:next_pos])
                 finally:
-                    self._pos = pos                  # its parser moved _pos inside the slice
+                    self._pos = here                 # its parser moved _pos inside the slice
             pos = next_pos
