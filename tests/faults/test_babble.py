@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import random
-import time
 
 import pytest
 
@@ -184,27 +183,27 @@ def test_random_frames_with_a_good_crc_pass_the_echo_rule_at_its_combinatorial_r
 
 # The guest (tools/vcan: user-mode Linux, one CPU) runs this at its reduced rate as
 # tests/vcan/test_vcan_hil.py does: 200 Hz, bench and host without SCHED_FIFO (a real-time spin
-# on the only CPU starves the other processes: this test once ran into one_run's 62 s limit
-# under the flood), 100 ticks (0.5 s) before a controller counts as lost (the guest stalls).
+# on the only CPU starves the other processes; the version that asked for it once ran into
+# one_run's 62 s limit under the flood), 100 ticks (0.5 s) before a controller counts as lost
+# (the guest stalls).
 # The flood is 1,000 frames/s, 5 per 5 ms tick, half on the consumed IDs: 1,000 garbage frames
 # on them in the 2 s run, where the rules without the echo check would take one in ~11,000.
+# The bound: `hil run` gets 90 s of wall time (measured here: ~25 s, start-up mostly, for 433
+# ticks; the whole test ~45 s), then one_run's subprocess.TimeoutExpired fails the test.
 GUEST_RATE_HZ, GUEST_LINK_TIMEOUT, GUEST_FPS, GUEST_RUN_S = 200.0, 100, 1000.0, 2.0
-GUEST_WALL_S = 45          # bench start, host start-up, 2 s run, ramp-down, in the slow guest
+GUEST_HOST_WALL_S = 90
 
 
 @pytest.mark.vcan
 def test_flood_on_vcan_in_the_guest_is_counted_and_the_run_ends_as_designed(tmp_path):
     """Two processes and a babbler on a real SocketCAN bus (kernel receive filters), at the
     guest's reduced rate: the host runs its cycle to the end, counts the flood and uses none."""
-    t0 = time.monotonic()
     s = babble.one_run(tmp_path / "flood", "socketcan:vcan0", rate=GUEST_RATE_HZ,
                        seconds=GUEST_RUN_S, babble_fps=GUEST_FPS, seed=5, cpus=None,
                        link_timeout_ticks=GUEST_LINK_TIMEOUT, rt=False,
-                       host_timeout=GUEST_WALL_S)
-    wall = time.monotonic() - t0
+                       host_timeout=GUEST_HOST_WALL_S)
     assert s["host_exit"] == 0 and s["final_mode"] == "SAFE", (s["reason"], s["host_stderr"])
     assert s["reason"] == "cycle complete"
     rejected = sum(v for k, v in s["frame_counts"].items() if k != "GOOD")
     assert rejected > 0                                    # the flood reached the host...
     assert s["good"] and s["garbage_used"] == 0            # ...and none of it was used
-    assert wall < GUEST_WALL_S + 15, wall
