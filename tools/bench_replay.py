@@ -9,6 +9,9 @@
    ``hil replay play --rt``) when granted.
 
 The trace is made with ``hil sil --mechanical --trace`` (default cycle, 600 s; ``--quick`` 20 s).
+Part 1 runs ``--repeat`` times (LogReader, check and the host tick alternating, so a load change
+on the machine hits all three) and prints medians; the ratio is the median of the per-round
+ratios.
 
     .venv/bin/python tools/bench_replay.py --quick
     .venv/bin/python tools/bench_replay.py            # a 10-minute trace: ~25 min in all
@@ -17,6 +20,8 @@ The trace is made with ``hil sil --mechanical --trace`` (default cycle, 600 s; `
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
 import sys
 import tempfile
 import time
@@ -78,6 +83,8 @@ def main() -> int:
     ap.add_argument("--cycle", default="danish_seine")
     ap.add_argument("--trace", type=Path, default=None, help="use this trace (manifest beside it)")
     ap.add_argument("--no-rt", action="store_true", help="skip the SCHED_FIFO playback")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of part 1 (default 3)")
+    ap.add_argument("--no-play", action="store_true", help="part 1 only")
     args = ap.parse_args()
     duration = args.duration or (20.0 if args.quick else 600.0)
     with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
@@ -85,20 +92,30 @@ def main() -> int:
         size = path.stat().st_size
         print(f"trace {path.name}: {size / 1e6:.1f} MB")
 
-        n, t_reader = logreader_pass(path)
-        res = check(path)
-        ticks, t_host = host_only(path)
-        t_check = res.wall_s
+        readers, checks, hosts, identical = [], [], [], True
+        for _ in range(max(1, args.repeat)):
+            n, t = logreader_pass(path)
+            readers.append(t)
+            res = check(path)
+            checks.append(res.wall_s)
+            identical = identical and res.identical
+            ticks, t = host_only(path)
+            hosts.append(t)
+        t_reader, t_check, t_host = map(statistics.median, (readers, checks, hosts))
+        ratio = statistics.median(r / c for r, c in zip(readers, checks))
         trace_s = res.trace_s
-        print(f"\n1. check vs LogReader ({n:,} frames, {ticks:,} ticks, {trace_s:.0f} s of trace)")
+        print(f"\n1. check vs LogReader ({n:,} frames, {ticks:,} ticks, {trace_s:.0f} s of trace; "
+              f"median of {len(checks)} rounds, load average {os.getloadavg()[0]:.2f})")
         print(f"   LogReader iteration   {t_reader:7.2f} s   {n / t_reader:10,.0f} frames/s")
         print(f"   replay check          {t_check:7.2f} s   {n / t_check:10,.0f} frames/s   "
-              f"{'identical' if res.identical else 'DIFFERENT'}")
+              f"{'identical' if identical else 'DIFFERENT'}")
         print(f"   HostTick.step alone   {t_host:7.2f} s   {t_host / ticks * 1e6:8.1f} µs/tick")
         print(f"   check real-time factor      {trace_s / t_check:8.1f}×   (target ≥ 100×)")
-        print(f"   check / LogReader speed     {t_reader / t_check:8.3f}    (target ≥ 0.333)")
+        print(f"   check / LogReader speed     {ratio:8.3f}    (target ≥ 0.333)")
         print(f"   HostTick.step share of check {t_host / t_check:7.1%}")
 
+        if args.no_play:
+            return 0
         print(f"\n2. play at 1x on a virtual bus (target p99 < 1000 µs)")
         for label, priority in (("sleep only", 0), ("SCHED_FIFO + 200 µs spin", 80)):
             if priority and args.no_rt:
