@@ -63,6 +63,7 @@ class BenchNode(Node):
         self.command: HostCommand | None = None
         self.estop_reason: str | int | None = None
         self._controls: list[BenchControl] = []
+        self._codes: dict[tuple[str, str], dict[str, int]] = {}
 
     # -- reception hooks ---------------------------------------------------------------------
     def _on_good(self, frame: str, values: Values, tick: int) -> None:
@@ -151,9 +152,12 @@ class BenchNode(Node):
 
     def _code(self, frame: str, signal: str, state: str | int) -> int:
         if isinstance(state, str):
-            choices = {v: k for k, v in self.codec[frame].spec.signal(signal).choices.items()}
-            if state not in choices:
+            codes = self._codes.get((frame, signal))
+            if codes is None:  # the DBC's value table turned round once per signal
+                codes = {v: k for k, v in self.codec[frame].spec.signal(signal).choices.items()}
+                self._codes[frame, signal] = codes
+            if state not in codes:
                 raise ValueError(f"{frame}.{signal}: unknown state {state!r} "
-                                 f"(known: {', '.join(choices)})")
-            return choices[state]
+                                 f"(known: {', '.join(codes)})")
+            return codes[state]
         return state
