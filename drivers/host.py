@@ -158,10 +158,13 @@ class HostDrivers(Node):
 
     :param mapping: domain values ↔ DBC signals (default: the bench DBC's own mapping)
     :param timeout_ticks: a controller whose main feedback is older than this many periods is lost
+    :param answers_only: take no feedback before this host's first command (the host tick's
+        case: what it drains before its first command cannot answer it). False (the default)
+        checks the answers only from the first command on, so a test can feed feedback alone.
     """
 
     def __init__(self, mapping: DriverMapping | None = None,
-                 timeout_ticks: int = DEFAULT_TIMEOUT_TICKS):
+                 timeout_ticks: int = DEFAULT_TIMEOUT_TICKS, answers_only: bool = False):
         if timeout_ticks < 1:
             raise ValueError("timeout_ticks must be at least 1")
         self.mapping = mapping if mapping is not None else load_mapping()
@@ -178,9 +181,9 @@ class HostDrivers(Node):
         self._plans = [self._plan(frame) for frame in self.mapping.command_frames]
         self._single = self._plans[0] if len(self._plans) == 1 else None
         self._estop = self.mapping.estop[0] if self.mapping.estop else None
-        self._answers_plausible(timeout_ticks)
+        self._answers_plausible(timeout_ticks, answers_only)
 
-    def _answers_plausible(self, timeout_ticks: int) -> None:
+    def _answers_plausible(self, timeout_ticks: int, answers_only: bool) -> None:
         """Feedback echoing the command tick is taken only as an answer to a command this host
         sent within the link timeout (drivers.receiver, rules 7 and 9). A controller's frames
         carry the echo under the name its mapped echo has."""
@@ -194,6 +197,7 @@ class HostDrivers(Node):
                 continue
             window = self._windows.setdefault(ctl.echo.modulus,
                                               CommandWindow(ctl.echo.modulus, timeout_ticks))
+            window.armed = window.armed or answers_only
             for f in ctl.frames:
                 if any(s.name == ctl.echo.signal for s in self.codec[f].spec.signals):
                     self.receiver.check_answers(f, ctl.echo.signal, window)

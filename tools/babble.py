@@ -190,13 +190,16 @@ def _hil() -> list[str]:
     return [sys.executable, "-m", "hil"]
 
 
-def _host_profile(tmp: Path, rate: float, link_timeout_ticks: int | None = None) -> Path:
+def _host_profile(tmp: Path, rate: float, link_timeout_ticks: int | None = None,
+                  flush_interval_s: float | None = None) -> Path:
     text = (ROOT / "profiles" / "host.yaml").read_text(encoding="utf-8")
     lines = [f"rate_hz: {rate:g}" if line.startswith("rate_hz:") else line
              for line in text.splitlines()]
-    if link_timeout_ticks:
-        lines = [f"  link_timeout_ticks: {link_timeout_ticks}"
-                 if line.strip().startswith("link_timeout_ticks:") else line for line in lines]
+    for key, value in (("link_timeout_ticks", link_timeout_ticks),
+                       ("flush_interval_s", flush_interval_s)):
+        if value:
+            lines = [f"  {key}: {value:g}" if line.strip().startswith(f"{key}:") else line
+                     for line in lines]
     path = tmp / "host.yaml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -215,14 +218,14 @@ def _wait_line(proc_log: Path, text: str, timeout: float = 30.0) -> None:
 def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float | None,
             seed: int, cpus: tuple[str, str] | None, share: float = 0.5,
             link_timeout_ticks: int | None = None, rt: bool = True,
-            host_timeout: float | None = None) -> dict:
+            host_timeout: float | None = None, flush_interval_s: float | None = None) -> dict:
     """hil bench + hil run (+ a babbler): the host's summary and what it used.
     ``link_timeout_ticks`` replaces the host profile's (None: the shipped one); ``rt=False``
     runs bench and host without SCHED_FIFO (a one-CPU guest: a real-time spin there starves
     the other processes); ``host_timeout``: wall seconds ``hil run`` may take (default: the
     run plus 60 s)."""
     tmp.mkdir(parents=True)
-    host_yaml = _host_profile(tmp, rate, link_timeout_ticks)
+    host_yaml = _host_profile(tmp, rate, link_timeout_ticks, flush_interval_s)
     pin = (lambda which: ["taskset", "-c", which]) if cpus and shutil.which("taskset") else \
         (lambda which: [])
     procs = []
@@ -290,7 +293,8 @@ def _link_timeout(host_yaml: Path) -> int:
 
 def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
                  cpus: tuple[str, str] | None, share: float = 0.5,
-                 link_timeout_ticks: int | None = None, rt: bool = True) -> int:
+                 link_timeout_ticks: int | None = None, rt: bool = True,
+                 flush_interval_s: float | None = None) -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="babble-") as tmp:
         for r in range(rounds):
@@ -298,16 +302,19 @@ def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
                 name = f"{'flood' if flooded else 'quiet'}{r}"
                 s = one_run(Path(tmp) / name, bus, rate, seconds, fps if flooded else None,
                             seed=r + 1, cpus=cpus, share=share,
-                            link_timeout_ticks=link_timeout_ticks, rt=rt)
+                            link_timeout_ticks=link_timeout_ticks, rt=rt,
+                            flush_interval_s=flush_interval_s)
                 rows.append((flooded, s))
                 sch = s["scheduler"]
-                print(f"  {name}: {s['ticks']} ticks, missed {sch['missed_deadlines']}, "
+                print(f"  {name}: {s['ticks']} ticks, missed {sch['missed_deadlines']} in "
+                      f"{sch.get('stalls', '?')} stalls, "
                       f"p99 {sch['lateness_us']['p99']:.0f} µs, ended {s['final_mode']} "
                       f"({s['reason']})", flush=True)
     timeout = link_timeout_ticks or _link_timeout(ROOT / "profiles" / "host.yaml")
     print(f"\nbabble side by side: {bus}, host at {rate:g} Hz, {seconds:g} s per run, "
           f"flood {fps:.0f} frames/s, {100 * share:.0f} % of them on the consumed IDs, "
-          f"link timeout {timeout} ticks{'' if link_timeout_ticks else ' (shipped)'}\n")
+          f"link timeout {timeout} ticks{'' if link_timeout_ticks else ' (shipped)'}, "
+          f"recording flushed every {flush_interval_s or 'shipped'} s\n")
     print("| run | ticks | missed deadlines | lateness p99 / p99.9 µs | drain limited | rejected "
           "frames (of them implausible echo) | garbage used | ended |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -353,6 +360,9 @@ def main(argv=None) -> int:
     ap.add_argument("--link-timeout-ticks", type=int, default=None,
                     help="side by side: the host's link timeout (default: profiles/host.yaml's); "
                          "loosen it where VM stalls delay the emulator's answers")
+    ap.add_argument("--flush-interval-s", type=float, default=None,
+                    help="side by side: the host's recording flush interval (default: the "
+                         "profile's 0.5 s; a flush compresses the BLF buffer within one tick)")
     ap.add_argument("--no-rt", action="store_true",
                     help="side by side: bench and host without SCHED_FIFO (a one-CPU guest)")
     args = ap.parse_args(argv)
@@ -361,7 +371,7 @@ def main(argv=None) -> int:
         cpus = tuple(args.cpus.split(",")) if args.cpus else None
         return side_by_side(args.bus or MULTICAST, args.rate, args.seconds or 10.0, args.rounds,
                             fps, cpus, args.consumed_share, args.link_timeout_ticks,
-                            not args.no_rt)
+                            not args.no_rt, args.flush_interval_s)
     if not args.bus:
         ap.error("--bus is required for the flood")
     return flood(args.bus, fps, args.seconds, args.seed, args.log, args.consumed_share)
