@@ -255,3 +255,13 @@ def test_every_answer_frame_is_checked_the_slow_one_included(bench):
 def test_before_its_first_command_the_host_has_nothing_to_check_against(host, bench):
     # documented limit (drivers/receiver.py): the rule starts with the first command sent
     assert host.receive(drive_fb(bench, 77), 0) is Verdict.GOOD
+
+
+def test_a_host_taking_answers_only_takes_nothing_before_its_first_command(bench):
+    # what a host drains before its first command (a babbler's backlog, a previous run's
+    # answers) cannot answer it
+    host = HostDrivers(answers_only=True)
+    assert host.receive(drive_fb(bench, 0), 0) is Verdict.IMPLAUSIBLE_ECHO
+    assert host.feedback(0).drive.link is Link.NEVER_SEEN
+    host.command(0, 0.0, 0.0, False, False, False)
+    assert host.receive(drive_fb(bench, 0), 1) is Verdict.GOOD
