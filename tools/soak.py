@@ -159,7 +159,9 @@ def main(argv=None) -> int:
         print(line)
     ok = (res.tick_mismatches == 0 and res.echo_mismatches == 0 and not res.host_rejected
           and not res.bench_rejected and res.model_steps == res.commands + 1
-          and res.rss_growth < 4 * 2**20)
+          and res.rss_growth < 4 * 2**20
+          # one object leaked per tick would add 3.5 M blocks; measured: +164 over the hour
+          and abs(res.blocks_growth) < 50_000)
     print("soak: " + ("passed" if ok else "FAILED"))
     return 0 if ok else 1
 
