@@ -18,12 +18,16 @@ udp_multicast or vcan nothing limits the rate, so ``--fps`` can go beyond.
 The side-by-side mode needs a bus other processes share: udp_multicast inside tools/netns
 (the default: ``tools/netns run -- .venv/bin/python tools/babble.py --side-by-side``) or
 socketcan:vcan0 (``tools/vcan run -- .venv/bin/python tools/babble.py --side-by-side --bus
-socketcan:vcan0 --rate 200``; the guest is slow, so use a reduced rate there).
+socketcan:vcan0 --rate 200 --no-rt --link-timeout-ticks 100``; the guest is slow and has one
+CPU: a reduced rate, no SCHED_FIFO spin, a looser link timeout). On this VM the two-process
+run needs ``--link-timeout-ticks 50`` too (emulator answers up to 22 ticks late in stalls).
 
 "Garbage values used" counts the host's good frames that are byte for byte a frame the babbler
 sent (it logs them): frames the reception rules accepted although the bench never sent them.
 Random payloads pass the E2E profile 1 checks at a small, computable rate (CRC-8: 1/256, then
-the alive counter, the value ranges); see tests/faults/test_babble.py.
+the value ranges, the alive counter); the receiver's TickEcho rule then takes only those naming
+a command sent within the link timeout and newer than the last one answered (IMPLAUSIBLE_ECHO);
+see tests/faults/test_babble.py.
 """
 
 from __future__ import annotations
