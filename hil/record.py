@@ -16,6 +16,10 @@ import can
 from hil.errors import ConfigError
 
 FRAME_FORMATS = ("blf", "asc", "log")
+# python-can's BLFWriter compresses a container when it holds 128 kB, at zlib's default level:
+# 1.9 ms inside one tick here. 16 kB at level 1 costs ~50 µs (about every 100 ticks at 1 kHz)
+# for files ~20 % larger (measured 2026-12-13 on BLF CAN_MESSAGE objects).
+BLF_WRITER_OPTIONS = {"compression_level": 1, "max_container_size": 16 * 1024}
 
 
 class FrameRecorder:
@@ -27,7 +31,7 @@ class FrameRecorder:
             raise ConfigError(path, None, f"unknown frame log format {suffix!r} "
                                           f"(expected one of: {', '.join(FRAME_FORMATS)})")
         self.path = path
-        self._writer = can.Logger(str(path))
+        self._writer = can.Logger(str(path), **(BLF_WRITER_OPTIONS if suffix == "blf" else {}))
         self.count = 0
         self._closed = False
 
