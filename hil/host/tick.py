@@ -54,7 +54,8 @@ class HostTick:
         self.plant = plant
         self.cycle = cycle
         self.scenario = scenario
-        self.drivers = drivers or HostDrivers(timeout_ticks=settings.supervisor.link_timeout_ticks)
+        self.drivers = drivers or HostDrivers(
+            timeout_ticks=settings.supervisor.link_timeout_ticks, answers_only=True)
         self.harness = Harness(self.drivers.codec.protocol) if inject else None
         self.supervisor = Supervisor(settings.supervisor, settings.dt)
         self.duration = min(duration, cycle.duration) if duration else cycle.duration
