@@ -119,25 +119,31 @@ def render() -> str:
             "Every received frame is classified; only a good frame is used, every other class is "
             "counted and dropped, and the last good value keeps its age. The checks, first "
             "failure wins:", ""]
-    rules = {
-        Verdict.ERROR_FRAME: "an error frame", Verdict.FD_FRAME: "a CAN FD frame",
-        Verdict.REMOTE_FRAME: "a remote frame", Verdict.EXTENDED_ID: "a 29-bit identifier",
-        Verdict.UNKNOWN_ID: "an identifier not in the DBC",
-        Verdict.NOT_CONSUMED: "a frame of the DBC this node does not receive",
-        Verdict.WRONG_DLC: "a DLC other than the DBC's",
-        Verdict.BAD_CRC: "a CRC that does not match",
-        Verdict.OUT_OF_RANGE: "a raw value outside the range its DBC min/max encode to "
-                              "(including Counter 15 and undefined states)",
-        Verdict.REPEATED_COUNTER: "cyclic frames: the same counter as the last frame",
-        Verdict.SKIPPED_COUNTER: "cyclic frames: a counter more than one ahead (the gap is "
-                                 "counted as lost frames)",
-        Verdict.GOOD: "everything else",
-    }
-    for i, (verdict, text) in enumerate(rules.items(), 1):
+    rules = [
+        (Verdict.ERROR_FRAME, "an error frame"), (Verdict.FD_FRAME, "a CAN FD frame"),
+        (Verdict.REMOTE_FRAME, "a remote frame"), (Verdict.EXTENDED_ID, "a 29-bit identifier"),
+        (Verdict.UNKNOWN_ID, "an identifier not in the DBC"),
+        (Verdict.NOT_CONSUMED, "a frame of the DBC this node does not receive"),
+        (Verdict.WRONG_DLC, "a DLC other than the DBC's"),
+        (Verdict.BAD_CRC, "a CRC that does not match"),
+        (Verdict.OUT_OF_RANGE, "a raw value outside the range its DBC min/max encode to "
+                               "(including Counter 15 and undefined states)"),
+        (Verdict.IMPLAUSIBLE_ECHO, "feedback (a frame with a TickEcho): an echo naming no "
+                                   "command this host sent within its link timeout (+1 tick), "
+                                   "or any echo before its first command"),
+        (Verdict.REPEATED_COUNTER, "cyclic frames: the same counter as the last frame"),
+        (Verdict.SKIPPED_COUNTER, "cyclic frames: a counter more than one ahead (the gap is "
+                                  "counted as lost frames)"),
+        (Verdict.IMPLAUSIBLE_ECHO, "feedback: an echo naming a command no newer than the one "
+                                   "the stream's last good frame answered"),
+        (Verdict.GOOD, "everything else"),
+    ]
+    for i, (verdict, text) in enumerate(rules, 1):
         out.append(f"{i}. {text} → `{verdict.name}`")
     out += ["",
-            "A frame with a good CRC sets the counter reference even when dropped, so the stream "
-            "resynchronises on the next frame. Event frames (ESTOP, BENCH_CTRL) are not "
+            "A frame with a good CRC and a plausible echo sets the counter reference even when "
+            "dropped, so the stream resynchronises on the next frame; the echo rules depend only "
+            "on the commands the host sent, never on a clock, so a replay classifies alike. Event frames (ESTOP, BENCH_CTRL) are not "
             "sequence-checked: they are idempotent, and a stop must act whatever its counter. A "
             "controller whose main feedback frame's last good copy is older than its timeout "
             "(default 3 periods) is *lost*: the host goes to its safe state.", "",
