@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import shutil
@@ -199,6 +200,10 @@ def compare_with_sil(run_dir: Path, sil_dir: Path, rated_rpm: float) -> dict:
     run, sil = read_csv(run_dir / "signals.csv"), read_csv(sil_dir / "signals.csv")
     run = {k: v[run["mode"] == MODE_RUN] for k, v in run.items()}
     sil = {k: v[sil["mode"] == MODE_RUN] for k, v in sil.items()}
+    if not run["t_s"].size:   # the run never reached RUN: nothing to compare
+        return {"speed_max_diff_pct_rated": math.nan, "speed_max_diff_at_s": math.nan,
+                "speed_rms_diff_pct_rated": math.nan, "compared_s": 0.0,
+                "sil_s": float(sil["t_s"].max())}
     figures = compare(sil, run, rated_rpm, t_end=min(run["t_s"].max(), sil["t_s"].max()))
     figures["compared_s"] = float(run["t_s"].max()) if run["t_s"].size else 0.0
     figures["sil_s"] = float(sil["t_s"].max())
