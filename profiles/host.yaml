@@ -15,6 +15,8 @@ emulation:
 supervisor:
   link_timeout_ticks: 3       # DESIGN.md reception rules: lost after 3 ticks without a good frame
   start_timeout_s: 5.0        # both controllers must be seen healthy within this
+  settle_s: 0.1               # both links answering within the timeout this long before arming:
+                              # a Python emulator's first ~30 answers came in 4-8 ms bursts here
   arm_s: 0.05                 # enabled at zero speed before the cycle starts
   overspeed_rpm: 1050.0       # 1.17 × the ship's 900 rpm rated speed; under the bench's 1250 rpm
   tl_excess_s: 0.05           # a TL request beyond the DC machine's rating for this long trips

@@ -27,6 +27,7 @@ class EmulationFile:
 class SupervisorFile:
     link_timeout_ticks: int = param(3, ge=1, le=1000)
     start_timeout_s: float = param(5.0, unit="s", gt=0, le=600)
+    settle_s: float = param(0.0, unit="s", ge=0, le=60)
     arm_s: float = param(0.05, unit="s", ge=0, le=60)
     overspeed_rpm: float = param(1050.0, unit="rpm", gt=0, le=3000)
     tl_excess_s: float = param(0.05, unit="s", gt=0, le=10)
@@ -81,6 +82,7 @@ def host_settings(h: HostFile, ship: ShipProfile, bench: BenchParams,
         overspeed=rpm_to_rad_s(s.overspeed_rpm), tl_rating=tl_rating,
         ramp_rate=rpm_to_rad_s(s.ramp_rpm_s), stopped_speed=rpm_to_rad_s(s.stopped_rpm),
         link_timeout_ticks=s.link_timeout_ticks, start_timeout_ticks=ticks(s.start_timeout_s),
+        settle_ticks=ticks(s.settle_s) if s.settle_s > 0 else 0,
         arm_ticks=ticks(s.arm_s) if s.arm_s > 0 else 0, tl_excess_ticks=ticks(s.tl_excess_s),
         stop_timeout_ticks=ticks(s.stop_timeout_s))
     return HostSettings(dt=dt, emulation=emu, supervisor=sup,

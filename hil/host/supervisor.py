@@ -1,7 +1,7 @@
 """The host's safety supervisor: a pure state machine that decides, each tick, what the host may
 command. It never reads a clock or the bus; the host tick feeds it what it saw.
 
-    INIT ──both controllers seen and healthy──► ARMED ──arm_ticks──► RUN
+    INIT ──both controllers answering and healthy for settle_ticks──► ARMED ──arm_ticks──► RUN
       RUN ──cycle end, SIGINT/SIGTERM, a trip──► STOPPING ──stopped or stop_timeout──► SAFE
       any ──lost drive, drive fault, over-speed, non-finite value──► FAULT (ESTOP, disable)
 
@@ -42,6 +42,8 @@ class SupervisorParams:
     stopped_speed: float = param(unit="rad/s", gt=0, doc="below this the shaft counts as stopped")
     link_timeout_ticks: int = param(3, ge=1, doc="a controller whose last good frame is older is lost")
     start_timeout_ticks: int = param(2000, ge=1, doc="give up if the controllers are not seen by then")
+    settle_ticks: int = param(0, ge=0, doc="ticks both links must stay fresh and healthy in INIT "
+                                           "before arming (0: the first such tick arms)")
     arm_ticks: int = param(50, ge=0, doc="ticks enabled at zero speed before the cycle starts")
     tl_excess_ticks: int = param(50, ge=1, doc="ticks a TL request may exceed the rating before a trip")
     stop_timeout_ticks: int = param(5000, ge=1, doc="STOPPING ends in SAFE after this many ticks regardless")
@@ -87,6 +89,7 @@ class Supervisor:
     reason: str = ""
     since: int = 0           # tick the current mode was entered
     tl_excess: int = 0
+    settled: int = 0         # consecutive INIT ticks with both links fresh and healthy
     stop_from: float = 0.0   # speed when STOPPING began
     failed: bool = False     # the run ended because something went wrong
 
@@ -99,8 +102,12 @@ class Supervisor:
             self._enter(k, Mode.FAULT, fault, failed=True)
             return self._decide(k, o, estop=True)
         if self.mode == _INIT:
-            if o.drive_seen and o.load_seen and o.drive_age <= p.link_timeout_ticks \
-                    and o.load_age <= p.link_timeout_ticks and o.drive_healthy and o.load_healthy:
+            fresh = o.drive_seen and o.load_seen and o.drive_age <= p.link_timeout_ticks \
+                and o.load_age <= p.link_timeout_ticks and o.drive_healthy and o.load_healthy
+            # a link that has just come up may answer in bursts (a controller still starting):
+            # nothing is enabled yet, so wait for it to settle instead of tripping in ARMED
+            self.settled = self.settled + 1 if fresh else 0
+            if self.settled > p.settle_ticks:
                 self._enter(k, Mode.ARMED, "")
             elif o.stop_request:
                 self._enter(k, Mode.SAFE, f"stopped before start: {o.stop_request}")

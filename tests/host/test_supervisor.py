@@ -35,6 +35,15 @@ def test_waits_for_both_controllers_then_arms_then_runs():
     assert s.step(6, OK).mode == Mode.RUN          # arm_ticks = 5 after entering at tick 1
 
 
+def test_a_link_answering_in_bursts_keeps_it_in_init_until_it_has_settled():
+    # settle_ticks = 4: ARMED on the 5th consecutive tick with both links within the 3-tick
+    # timeout; a stale tick (age 4 > 3) while nothing is enabled restarts the count, no trip
+    s = Supervisor(P.__class__(**{**P.__dict__, "settle_ticks": 4}), dt=1e-3)
+    ages = [0, 1, 2, 4, 0, 1, 0, 0, 0]
+    modes = [s.step(k, obs(drive_age=a)).mode for k, a in enumerate(ages)]
+    assert modes == [Mode.INIT] * 8 + [Mode.ARMED] and not s.failed
+
+
 def test_start_timeout_ends_safe_and_failed():
     s = Supervisor(P, dt=1e-3)
     for k in range(101):

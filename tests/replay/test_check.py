@@ -63,10 +63,13 @@ def test_identical_after_logconvert(run, suffix, monkeypatch):
 
 def test_candump_without_direction_is_paired_by_tick_echo(run):
     msgs = frames(run / "frames.blf")
-    # an external recorder: no direction; one DRIVE_FB lost (the 500th), one LOAD_FB written
-    # before the command it answers (a misordered file)
-    drive_fb = [i for i, m in enumerate(msgs) if m.arbitration_id == 0x180]
-    lost = drive_fb[500]
+    # an external recorder: no direction; one DRIVE_FB lost, one LOAD_FB written before the
+    # command it answers (a misordered file). The lost one answers a command of ARMED (10 ticks
+    # after the first with DriveEnable set, DBC bit 12), which is zero speed and zero TL whatever
+    # the feedback says, so the recomputed commands stay the recorded ones through the file.
+    cmds = [i for i, m in enumerate(msgs) if m.arbitration_id == HOST_CMD]
+    armed = next(n for n, i in enumerate(cmds) if msgs[i].data[1] >> 4 & 1) + 10
+    lost = next(i for i in range(cmds[armed], len(msgs)) if msgs[i].arbitration_id == 0x180)
     load_fb = [i for i, m in enumerate(msgs) if m.arbitration_id == 0x190]
     moved = load_fb[700]
     cmd_before = max(i for i in range(moved) if msgs[i].arbitration_id == HOST_CMD)
