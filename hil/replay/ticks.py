@@ -92,13 +92,13 @@ class Wire:
         self.host_out = frozenset(f.frame_id for f in m.protocol.frames if f.name not in consumed)
         echo_names = {b.signal for b in m.drive + m.load if b.domain == "tick_echo"}
         self.echo = {}        # frame ID -> (codec, echo signal, modulus)
-        self._fields = {}     # frame ID -> (dlc, CRC byte or None, start bit, mask): raw fields
+        self.raw_fields = {}  # frame ID -> (dlc, CRC byte or None, start bit, mask): see _read
         for name in consumed:
             fc = codec[name]
             for s in fc.spec.signals:
                 if s.name in echo_names:
                     self.echo[fc.frame_id] = (fc, s.name, int(s.maximum) + 1)
-                    self._fields[fc.frame_id] = _raw_field(fc, s)
+                    self.raw_fields[fc.frame_id] = _raw_field(fc, s)
         self._tick_field = _raw_field(self.cmd, self.cmd.spec.signal(self.tick_signal))
         self.main_answers = frozenset(
             codec[b.frame].frame_id for b in m.drive + m.load if b.domain == "tick_echo")
@@ -116,7 +116,7 @@ class Wire:
                 or msg.is_extended_id:
             return None
         fc, signal, modulus = entry
-        value = _read(fc, self._fields[msg.arbitration_id], signal, bytes(msg.data))
+        value = _read(fc, self.raw_fields[msg.arbitration_id], signal, msg.data)
         return None if value is None else (value, modulus)
 
 
@@ -135,7 +135,7 @@ def _read(fc, fields, signal: str, data: bytes) -> int | None:
     if len(data) != dlc or (crc_byte is not None and data[crc_byte] != fc.crc(data)):
         return None
     if mask is None:
-        return int(fc.decode(data)[signal])
+        return int(fc.decode(bytes(data))[signal])
     return int.from_bytes(data, "little") >> start & mask
 
 
@@ -150,10 +150,8 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
     st = stats if stats is not None else GroupStats()
     st.order = "" if order == "auto" else order
     cmd_id, host_out, main = wire.cmd_id, wire.host_out, wire.main_answers
-    # per echoing feedback ID: (dlc, CRC byte, CRC function, start, mask, modulus, frame codec,
-    # echo signal): the echo is read here straight from the payload (every frame passes here)
-    echo_fields = {i: (*wire._fields[i][:2], fc.crc, *wire._fields[i][2:], mod, fc, sig)
-                   for i, (fc, sig, mod) in wire.echo.items()}
+    # per echoing feedback ID: (frame codec, raw fields, echo signal, modulus), looked up once
+    echo_fields = {i: (fc, wire.raw_fields[i], sig, mod) for i, (fc, sig, mod) in wire.echo.items()}
     n_main = len(main)
     tmod, half = wire.tick_mod, wire.tick_mod // 2
     k_prev: int | None = None
@@ -223,12 +221,10 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
         entry = echo_fields.get(mid)
         if entry is None or m.is_error_frame or m.is_remote_frame or m.is_fd or m.is_extended_id:
             return None
-        dlc, crc_byte, crc, start, mask, mod, fc, signal = entry
-        data = m.data
-        if len(data) != dlc or (crc_byte is not None and data[crc_byte] != crc(data)):
+        fc, fields, signal, mod = entry
+        echo = _read(fc, fields, signal, m.data)
+        if echo is None:
             return None
-        echo = int.from_bytes(data, "little") >> start & mask if mask is not None \
-            else int(fc.decode(bytes(data))[signal])
         j = k_prev - ((k_prev - echo) % mod)               # the latest command with this echo
         if k_prev - j > mod // 2:
             j += mod                                       # answers a command not seen yet
