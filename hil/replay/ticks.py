@@ -12,7 +12,8 @@ output; ``order="bus"``). ``"auto"`` picks recorded when the first HOST_CMD is m
 k is the HOST_CMD's ``Tick`` unwrapped (16-bit, forward steps only; a repeated or earlier Tick
 is a duplicate and is counted, not used). Feedback carries an 8-bit ``TickEcho`` of the command
 it answers, which pairs it: an answer to command j belongs to drain j+1 or later. A feedback frame
-found *before* the command it answers (a misordered file) is held until its drain; ticks whose
+found *before* the command it answers (a misordered bus recording) is held until its drain;
+in the host's own recording it stays where it is, as the host drained it there; ticks whose
 drain lacks an answer to the previous command are counted as unpaired (a lost or late answer,
 or a recorder that missed it). Memory is bounded: one tick of frames plus held early frames.
 """
@@ -229,9 +230,12 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
         if k_prev - j > mod // 2:
             j += mod                                       # answers a command not seen yet
         if j > k_prev:
-            p_frames.pop()
-            held.setdefault(j + 1, []).append(m)
-            st.held += 1
+            if not recorded:     # a bus recorder's misordered file: put it back in its drain
+                p_frames.pop()
+                held.setdefault(j + 1, []).append(m)
+                st.held += 1
+            # the host's own recording is its processing order: an answer to a command not yet
+            # sent (garbage whose CRC passed, a babbler) stays where the host drained it
         elif j < st.first_tick:
             st.orphans += 1
         elif mid in main:

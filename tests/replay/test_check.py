@@ -21,6 +21,7 @@ import pytest
 from drivers.codec import Codec
 from hil.cli import main
 from hil.replay.check import CONFIG, MODEL, VERSION, check
+from hil.replay.ticks import GroupStats, Wire, group_ticks
 
 from replay_helpers import RAMP_RPM_PER_S, RAMP_START_S, frames, manifest, run_tick, write_candump
 
@@ -82,6 +83,26 @@ def test_candump_without_direction_is_paired_by_tick_echo(run):
     assert res.groups.unpaired == 1          # the tick that lacked the lost answer
     assert res.groups.held == 1              # the misordered answer, put back
     assert res.ticks == n_commands(run / "frames.blf")
+
+
+def test_the_hosts_own_recording_keeps_an_early_answer_where_the_host_drained_it(run):
+    # The same misplaced LOAD_FB, but in the host's own recording (direction kept): that file is
+    # the host's processing order, so a frame echoing a command not yet sent (what a babbler's
+    # garbage with a passing CRC looks like) must stay in the drain it was recorded in — moving
+    # it would make the replayed host classify it at another tick than the run did.
+    msgs = frames(run / "frames.blf")
+    load_fb = [i for i, m in enumerate(msgs) if m.arbitration_id == 0x190]
+    moved = load_fb[700]
+    cmd_before = max(i for i in range(moved) if msgs[i].arbitration_id == HOST_CMD)
+    order = [i for i in range(len(msgs)) if i != moved]
+    order.insert(order.index(cmd_before), moved)
+    shuffled = [msgs[i] for i in order]
+    # the drain it now sits in: that of the command right after it (the one at cmd_before)
+    tick = int.from_bytes(msgs[cmd_before].data[2:4], "little")   # DBC: Tick at bit 16, 16 bits
+    stats = GroupStats()
+    groups = {g.k: g for g in group_ticks(shuffled, Wire(), stats=stats)}
+    assert stats.order == "recorded" and stats.held == 0
+    assert any(m is msgs[moved] for m in groups[tick].drained)
 
 
 def test_changed_cycle_is_a_config_difference_at_the_first_tick_it_reaches_the_wire(run, tmp_path):
