@@ -77,16 +77,12 @@ class HostTickLoad:
         from hil.host.tick import HOST_COLUMNS, HostTick
         from hil.record import CsvStream, FrameRecorder
         from hil.replay.runinfo import run_info
+        from hil.replay.ticks import Wire, group_ticks
 
         s = run_info(trace).session
         self.host = HostTick(s.settings, s.plant, s.cycle, s.scenario)
-        self.groups, rx = [], []
-        for m in can.LogReader(str(trace)):   # the feedback drained before each HOST_CMD
-            if m.is_rx:
-                rx.append(m)
-            elif m.arbitration_id == 0x080:
-                self.groups.append(rx)
-                rx = []
+        # the feedback the host drained before each HOST_CMD, grouped as replay groups it
+        self.groups = [g.drained for g in group_ticks(can.LogReader(str(trace)), Wire())]
         out = Path(tempfile.mkdtemp(prefix="bench-timing-"))
         self.frames = FrameRecorder(out / "frames.blf")
         self.signals = CsvStream(out / "signals.csv", HOST_COLUMNS)
