@@ -27,6 +27,7 @@ from hil.errors import ProtocolError
 from drivers.codec import Codec, Values
 from drivers.mapping import Binding, DriverMapping, load_mapping
 from drivers.node import Node
+from drivers.plausibility import Bound, Compiled, Proportional, Rule, Step
 from drivers.receiver import CommandWindow, Verdict
 
 DEFAULT_TIMEOUT_TICKS = 3
@@ -161,10 +162,13 @@ class HostDrivers(Node):
     :param answers_only: take no feedback before this host's first command (the host tick's
         case: what it drains before its first command cannot answer it). False (the default)
         checks the answers only from the first command on, so a test can feed feedback alone.
+    :param plausibility: what the bench can report (:mod:`drivers.plausibility`, SI, values
+        named ``"drive.speed"``...); a frame breaking a rule is dropped as IMPLAUSIBLE_VALUE
     """
 
     def __init__(self, mapping: DriverMapping | None = None,
-                 timeout_ticks: int = DEFAULT_TIMEOUT_TICKS, answers_only: bool = False):
+                 timeout_ticks: int = DEFAULT_TIMEOUT_TICKS, answers_only: bool = False,
+                 plausibility: tuple[Rule, ...] = ()):
         if timeout_ticks < 1:
             raise ValueError("timeout_ticks must be at least 1")
         self.mapping = mapping if mapping is not None else load_mapping()
@@ -182,6 +186,41 @@ class HostDrivers(Node):
         self._single = self._plans[0] if len(self._plans) == 1 else None
         self._estop = self.mapping.estop[0] if self.mapping.estop else None
         self._answers_plausible(timeout_ticks, answers_only)
+        for frame, rules in self._compile(plausibility).items():
+            self.receiver.check_values(frame, rules)
+
+    def _compile(self, rules: tuple[Rule, ...]) -> dict[str, Compiled]:
+        """The rules on the DBC signals of each frame, in DBC units, the wire's resolution
+        added (drivers.plausibility)."""
+        per_frame: dict[str, tuple[list, list, list]] = {}
+
+        def signal(value: str):
+            section, _, domain = value.partition(".")
+            b = next((b for b in getattr(self.mapping, section, ()) if b.domain == domain), None) \
+                if section in ("drive", "load") else None
+            if b is None:
+                raise ValueError(f"plausibility rule on {value!r}: no such feedback value in "
+                                 f"{self.mapping.path.name}")
+            return b, self.codec[b.frame].spec.signal(b.signal).scale
+
+        for rule in rules:
+            b, lsb = signal(rule.value)
+            lists = per_frame.setdefault(b.frame, ([], [], []))
+            if isinstance(rule, Bound):
+                lists[0].append((b.signal, rule.limit / b.to_si + lsb / 2))
+            elif isinstance(rule, Step):
+                lists[1].append((b.signal, rule.per_tick / b.to_si, lsb))
+            elif isinstance(rule, Proportional):
+                o, lsb_o = signal(rule.of)
+                if o.frame != b.frame:
+                    raise ValueError(f"plausibility rule {rule.value!r} ~ {rule.of!r}: "
+                                     "the two values are in different frames")
+                gain = rule.gain * o.to_si / b.to_si
+                lists[2].append((b.signal, o.signal, gain,
+                                 rule.tol / b.to_si + lsb + abs(gain) * lsb_o))
+            else:
+                raise TypeError(f"not a plausibility rule: {rule!r}")
+        return {f: Compiled(tuple(a), tuple(b), tuple(c)) for f, (a, b, c) in per_frame.items()}
 
     def _answers_plausible(self, timeout_ticks: int, answers_only: bool) -> None:
         """Feedback echoing the command tick is taken only as an answer to a command this host
@@ -200,7 +239,7 @@ class HostDrivers(Node):
             window.armed = window.armed or answers_only
             for f in ctl.frames:
                 if any(s.name == ctl.echo.signal for s in self.codec[f].spec.signals):
-                    self.receiver.check_answers(f, ctl.echo.signal, window)
+                    self.receiver.check_answers(f, ctl.echo.signal, window, tick.modulus)
 
     def note_sent(self, tick: int) -> None:
         """The command of ``tick`` was sent (``command`` and ``command_payloads`` call this; a

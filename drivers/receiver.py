@@ -9,12 +9,15 @@ Order of the checks (the first that fails names the class):
 5. E2E CRC wrong (protected frames)                        → ``BAD_CRC``
 6. a raw value outside what the DBC min/max encode to      → ``OUT_OF_RANGE``
 7. answers (frames with a tick echo, once this node has sent a command): the echo names no
-   command sent in the last ``window + 1`` ticks                  → ``IMPLAUSIBLE_ECHO``
-8. cyclic protected frames: counter equal to the last one  → ``REPEATED_COUNTER``;
+   command sent in the last ``window + 1`` ticks, or, for a frame sent every P-th tick, a
+   command whose tick is not a multiple of P                      → ``IMPLAUSIBLE_ECHO``
+8. values the bench cannot report (:mod:`drivers.plausibility`, where the node has rules)
+                                                           → ``IMPLAUSIBLE_VALUE``
+9. cyclic protected frames: counter equal to the last one  → ``REPEATED_COUNTER``;
    counter further than the next one                       → ``SKIPPED_COUNTER`` (``lost`` = gap)
-9. answers: the command named is not newer than the one the last good frame answered
+10. answers: the command named is not newer than the one the last good frame answered
                                                            → ``IMPLAUSIBLE_ECHO``
-10. otherwise                                              → ``GOOD``
+11. otherwise                                              → ``GOOD``
 
 Only a ``GOOD`` frame's values are used; for every other class the last good values keep their
 age. A frame whose CRC is good updates the counter reference even when it is dropped (its counter
@@ -22,15 +25,17 @@ can be trusted), so one lost frame costs one dropped frame and the stream resync
 next. Event frames (ESTOP, BENCH_CTRL: ``CycleTicks`` 0) are not sequence-checked: they are
 idempotent and a stop must act whatever its counter.
 
-Plausibility of answers (rules 7 and 9). A controller answers each command once, in order, with
+Plausibility of answers (rules 7 and 10). A controller answers each command once, in order, with
 the low bits of the command's tick. A frame echoing a tick this node did not send in the last
 ``window + 1`` ticks (the link timeout: an older answer would make the link lost anyway) is not
 an answer to it — random payloads (a babbling node) pass the CRC 1 time in 256 and the counter
-1 in 15, and this check takes a further (window + 1) / 2^bits of them; a frame answering a
-command no newer than the last good answer takes all but those still unanswered. Rule 7 comes
-before the counter check and leaves the counter reference alone (the frame is not believed to
-come from the controller; a CRC passed by chance must not desynchronise the real stream); rule 9
-comes after it, so a duplicated or reordered frame keeps its counter class. What was sent is
+1 in 15, and this check takes a further (window + 1) / 2^bits of them (and of a frame sent
+every P-th tick, with the answers to the commands whose tick is a multiple of P, 1/P of those);
+a frame answering a command no newer than the last good answer takes all but those still
+unanswered. Rules 7 and 8
+come before the counter check and leave the counter reference alone (the frame is not believed
+to come from the controller; a CRC passed by chance must not desynchronise the real stream);
+rule 10 comes after it, so a duplicated or reordered frame keeps its counter class. What was sent is
 :class:`CommandWindow`, kept by the sender (``drivers.host.HostDrivers``): the rule depends only
 on the node's own commands, never on a clock, so a replay of a recording classifies alike.
 """
@@ -43,6 +48,7 @@ from typing import Iterable, NamedTuple
 
 from drivers.codec import Codec, Values
 from drivers.dbc import COUNTER_SIGNAL
+from drivers.plausibility import Compiled, plausible
 
 
 class Verdict(enum.Enum):
@@ -59,6 +65,7 @@ class Verdict(enum.Enum):
     FD_FRAME = "FD frame"
     EXTENDED_ID = "extended ID"
     IMPLAUSIBLE_ECHO = "echo of no recent command"
+    IMPLAUSIBLE_VALUE = "value the bench cannot report"
 
     # members are singletons, so identity is their hash; Enum's own hashes the name in Python,
     # a cost every counted frame paid twice
@@ -122,7 +129,7 @@ class _Stream:
 
     __slots__ = ("codec", "name", "dlc", "crc_byte", "crc", "decode_checked", "modulus",
                  "sequenced", "counts", "last_counter", "last_values", "last_tick",
-                 "echo_signal", "window", "last_answered")
+                 "echo_signal", "window", "every", "last_answered", "rules")
 
     def __init__(self, codec, counts: Counter):
         spec = codec.spec
@@ -141,7 +148,17 @@ class _Stream:
         # frame answered (see Receiver.check_answers)
         self.echo_signal: str | None = None
         self.window: CommandWindow | None = None
+        self.every: tuple[int, int] | None = None   # (tick modulus, P) of a slow frame
         self.last_answered: int | None = None
+        self.rules: Compiled | None = None     # rule 8 (Receiver.check_values)
+
+    def answered(self, window: CommandWindow, echo, tick: int) -> int | None:
+        """Tick of the command this stream's frame with ``echo`` answers (rule 7), or None."""
+        j = window.answered(echo, tick)
+        every = self.every
+        if j is not None and every is not None and (j % every[0]) % every[1]:
+            return None
+        return j
 
 
 class Receiver:
@@ -159,12 +176,22 @@ class Receiver:
         self._known = set(codec.by_id)
         self.lost: Counter[str] = Counter()
 
-    def check_answers(self, name: str, echo_signal: str, window: CommandWindow) -> None:
+    def check_answers(self, name: str, echo_signal: str, window: CommandWindow,
+                      tick_modulus: int | None = None) -> None:
         """Frames ``name`` answer this node's commands and echo them in ``echo_signal``: check
-        them against ``window`` (rules 7 and 9 of the module docstring)."""
+        them against ``window`` (rules 7 and 10 of the module docstring). A frame sent every
+        P-th tick (DBC ``CycleTicks`` P > 1) answers only the commands whose tick, as sent
+        (modulo ``tick_modulus``), is a multiple of P."""
         stream = self._streams[self.codec[name].frame_id]
         stream.codec.spec.signal(echo_signal)  # KeyError for a signal the frame does not have
         stream.echo_signal, stream.window = echo_signal, window
+        period = stream.codec.spec.cycle_ticks
+        if period > 1 and tick_modulus is not None:
+            stream.every = (tick_modulus, period)
+
+    def check_values(self, name: str, rules: Compiled) -> None:
+        """Frames ``name`` must keep ``rules`` (rule 8; :mod:`drivers.plausibility`)."""
+        self._streams[self.codec[name].frame_id].rules = rules
 
     def classify(self, msg, tick: int) -> Reception:
         """Classify ``msg`` (a ``can.Message`` or ``(arbitration_id, data)``) received at ``tick``."""
@@ -199,13 +226,22 @@ class Receiver:
                 raw = stream.codec.decode(data)
                 counter = raw[COUNTER_SIGNAL]
                 if counter < stream.modulus and (
-                        window is None or window.answered(raw[stream.echo_signal], tick) is not None):
+                        window is None
+                        or stream.answered(window, raw[stream.echo_signal], tick) is not None):
                     stream.last_counter = counter
             return self._count(verdict, name)
         if window is not None:
-            answered = window.answered(values[stream.echo_signal], tick)
+            answered = stream.answered(window, values[stream.echo_signal], tick)
             if answered is None:
                 return self._count(Verdict.IMPLAUSIBLE_ECHO, name)
+        rules = stream.rules
+        if rules is not None:
+            if answered is not None and stream.last_answered is not None:
+                n = answered - stream.last_answered
+            else:
+                n = None if stream.last_tick is None else tick - stream.last_tick
+            if not plausible(rules, values, stream.last_values, n):
+                return self._count(Verdict.IMPLAUSIBLE_VALUE, name)
         if stream.sequenced:
             counter = values[COUNTER_SIGNAL]
             previous = stream.last_counter

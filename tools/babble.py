@@ -26,7 +26,9 @@ run needs ``--link-timeout-ticks 50`` too (emulator answers up to 22 ticks late 
 sent (it logs them): frames the reception rules accepted although the bench never sent them.
 Random payloads pass the E2E profile 1 checks at a small, computable rate (CRC-8: 1/256, then
 the value ranges, the alive counter); the receiver's TickEcho rule then takes only those naming
-a command sent within the link timeout and newer than the last one answered (IMPLAUSIBLE_ECHO);
+a command sent within the link timeout and newer than the last one answered (IMPLAUSIBLE_ECHO),
+and the plausibility rules those whose values the bench cannot report (IMPLAUSIBLE_VALUE: a
+speed step the shaft's inertia forbids, a load torque that is not kΦ times its current...);
 see tests/faults/test_babble.py.
 """
 
@@ -150,10 +152,22 @@ def read_sent(path: Path) -> set[tuple[int, bytes]]:
     return out
 
 
+def run_drivers(run: Path) -> HostDrivers:
+    """Fresh host drivers with the reception rules a run's host had (link timeout and
+    plausibility, from the profiles its manifest keeps)."""
+    from hil.session import session_from_manifest
+
+    manifest = run / "manifest.json"
+    s = session_from_manifest(json.loads(manifest.read_text()), str(manifest)).settings
+    return HostDrivers(timeout_ticks=s.supervisor.link_timeout_ticks,
+                       plausibility=s.plausibility)
+
+
 def garbage_used(frames_log: Path, sent: set[tuple[int, bytes]],
-                 link_timeout_ticks: int = 3) -> tuple[int, int]:
+                 drivers: HostDrivers) -> tuple[int, int]:
     """(good frames of the host that the babbler sent, good frames) by classifying the host's
-    received frames again with the host's reception rules, tick by tick as its recording holds
+    received frames again with ``drivers``, fresh, that have the host's reception rules
+    (:func:`run_drivers`), tick by tick as its recording holds
     them: the frames it drained at tick k, then its HOST_CMD of tick k (noted as sent after the
     drain, as the host tick does: the answers' plausibility depends on the commands sent).
 
@@ -161,7 +175,6 @@ def garbage_used(frames_log: Path, sent: set[tuple[int, bytes]],
     echoing a command not yet sent to a later drain, which garbage echoes do at random."""
     from hil.replay.ticks import Wire
 
-    drivers = HostDrivers(timeout_ticks=link_timeout_ticks)
     wire = Wire(drivers.mapping)
     used = good = 0
     drained: list = []
@@ -187,6 +200,68 @@ def garbage_used(frames_log: Path, sent: set[tuple[int, bytes]],
         drivers.note_sent(k)
     classify(k + 1 if k is not None else 0)
     return used, good
+
+
+def residual(seconds: float, per_tick: int, seed: int) -> int:
+    """What the reception rules let through of garbage whose CRC passed, measured on a running
+    bench: the host tick and the emulator in lockstep (the maneuver cycle, mechanical bench),
+    ``per_tick`` random frames on the consumed IDs among each tick's answers, their CRC set
+    right (random payloads pass it 1 time in 256). Run twice with the same garbage, side by
+    side: without the plausibility rules and with them."""
+    from dataclasses import replace
+
+    from hil.bench.emulator import Emulator
+    from hil.host.tick import HostTick
+    from hil.session import open_session
+
+    session = open_session(duration=seconds, mechanical=True)
+    codec = HostDrivers().codec
+    ids = consumed_ids()
+    print(f"residual: {per_tick} random frames a tick on {', '.join(f'0x{i:03X}' for i in ids)}, "
+          f"CRC set right, {seconds:g} s of the maneuver cycle at "
+          f"{1 / session.settings.dt:g} Hz, link timeout "
+          f"{session.settings.supervisor.link_timeout_ticks} ticks")
+    for label, settings in (("without plausibility", replace(session.settings, plausibility=())),
+                            ("with plausibility", session.settings)):
+        rng = random.Random(seed)
+        host = HostTick(settings, session.plant, session.cycle, session.scenario, inject=False)
+        emu = Emulator(session.bench, settings.dt)
+        taken = dict.fromkeys(ids, 0)
+        garbage: set[int] = set()
+        real_receive = host.drivers.receive
+
+        def receive(msg, k):
+            verdict = real_receive(msg, k)
+            if verdict is Verdict.GOOD and id(msg) in garbage:
+                taken[msg.arbitration_id] += 1
+            return verdict
+        host.drivers.receive = receive
+        to_host: list = []
+        sent = 0
+        for k in range(round((seconds + 1.0) / settings.dt)):
+            out = host.step(k, to_host)
+            garbage.clear()
+            to_host = []
+            for m in out.frames:
+                to_host += emu.handle(m, k)
+            if host.k_run is not None:
+                for _ in range(per_tick):
+                    frame_id = rng.choice(ids)
+                    data = bytearray(rng.randbytes(8))
+                    data[0] = codec.by_id[frame_id].crc(bytes(data))   # byte 0: bench.dbc
+                    m = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False,
+                                    check=False)
+                    garbage.add(id(m))
+                    to_host.insert(rng.randrange(len(to_host) + 1), m)
+                    sent += 1
+            if host.done:
+                break
+        used = sum(taken.values())
+        counts = {v.name: n for v, n in host.drivers.receiver.counts.items() if n}
+        print(f"{label}: {used} of {sent:,} taken ({used / max(sent, 1):.2e}; "
+              f"{', '.join(f'0x{i:03X} {n}' for i, n in taken.items())}); host ended "
+              f"{host.mode.name}: {host.reason}; classes {counts}")
+    return 0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -282,7 +357,7 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
     summary["host_stderr"] = done.stderr.strip().splitlines()[-1:] if done.stderr.strip() else []
     if babble_fps and sent_log.exists():
         summary["garbage_used"], summary["good"] = garbage_used(
-            out / "frames.blf", read_sent(sent_log), _link_timeout(host_yaml))
+            out / "frames.blf", read_sent(sent_log), run_drivers(out))
         summary["babble"] = (tmp / "babble.out").read_text().strip().splitlines()[-1]
     else:
         summary["garbage_used"], summary["good"] = 0, None
@@ -320,15 +395,16 @@ def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
           f"link timeout {timeout} ticks{'' if link_timeout_ticks else ' (shipped)'}, "
           f"recording flushed every {flush_interval_s or 'shipped'} s\n")
     print("| run | ticks | missed deadlines | lateness p99 / p99.9 µs | drain limited | rejected "
-          "frames (of them implausible echo) | garbage used | ended |")
+          "frames (of them implausible echo / value) | garbage used | ended |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for flooded, s in rows:
         sch, c = s["scheduler"], s["counts"]
         rejected = sum(v for k, v in s["frame_counts"].items() if k != "GOOD")
         echo = s["frame_counts"].get("IMPLAUSIBLE_ECHO", 0)
+        value = s["frame_counts"].get("IMPLAUSIBLE_VALUE", 0)
         print(f"| {'flood' if flooded else 'quiet'} | {s['ticks']} | {sch['missed_deadlines']} | "
               f"{sch['lateness_us']['p99']:.0f} / {sch['lateness_us']['p99.9']:.0f} | "
-              f"{c.get('drain_limited', 0)} | {rejected:,} ({echo:,}) + "
+              f"{c.get('drain_limited', 0)} | {rejected:,} ({echo:,} / {value:,}) + "
               f"{c.get('filtered', 0):,} filtered | "
               f"{s['garbage_used'] if flooded else '–'} | {s['final_mode']}: {s['reason']} |")
         if flooded and s["good"] is not None and s["good"] != s["frame_counts"].get("GOOD", 0):
@@ -369,7 +445,13 @@ def main(argv=None) -> int:
                          "profile's 0.5 s; a flush compresses the BLF buffer within one tick)")
     ap.add_argument("--no-rt", action="store_true",
                     help="side by side: bench and host without SCHED_FIFO (a one-CPU guest)")
+    ap.add_argument("--residual", action="store_true",
+                    help="lockstep: what the rules let through of CRC-valid garbage, without and "
+                         "with the plausibility rules (--seconds, default 20; --per-tick)")
+    ap.add_argument("--per-tick", type=int, default=20, help="residual: garbage frames a tick")
     args = ap.parse_args(argv)
+    if args.residual:
+        return residual(args.seconds or 20.0, args.per_tick, args.seed)
     fps = args.fps if args.fps is not None else saturation_fps()
     if args.side_by_side:
         cpus = tuple(args.cpus.split(",")) if args.cpus else None

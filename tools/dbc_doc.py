@@ -130,7 +130,13 @@ def render() -> str:
                                "(including Counter 15 and undefined states)"),
         (Verdict.IMPLAUSIBLE_ECHO, "feedback (a frame with a TickEcho): an echo naming no "
                                    "command this host sent within its link timeout (+1 tick), "
-                                   "or any echo before its first command"),
+                                   "a slow frame's echo of a command whose Tick is not a "
+                                   "multiple of the frame's CycleTicks, or any echo before its "
+                                   "first command"),
+        (Verdict.IMPLAUSIBLE_VALUE, "feedback the bench cannot report, where the host has "
+                                    "plausibility rules (drivers/plausibility.py: bounds, "
+                                    "steps per command answered, torque ∝ current; the host "
+                                    "derives them from the bench profile)"),
         (Verdict.REPEATED_COUNTER, "cyclic frames: the same counter as the last frame"),
         (Verdict.SKIPPED_COUNTER, "cyclic frames: a counter more than one ahead (the gap is "
                                   "counted as lost frames)"),
@@ -141,8 +147,8 @@ def render() -> str:
     for i, (verdict, text) in enumerate(rules, 1):
         out.append(f"{i}. {text} → `{verdict.name}`")
     out += ["",
-            "A frame with a good CRC and a plausible echo sets the counter reference even when "
-            "dropped, so the stream resynchronises on the next frame; the echo rules depend only "
+            "A frame with a good CRC, a plausible echo and plausible values sets the counter "
+            "reference even when dropped, so the stream resynchronises on the next frame; the echo rules depend only "
             "on the commands the host sent, never on a clock, so a replay classifies alike. Event frames (ESTOP, BENCH_CTRL) are not "
             "sequence-checked: they are idempotent, and a stop must act whatever its counter. A "
             "controller whose main feedback frame's last good copy is older than its timeout "
@@ -164,9 +170,13 @@ _API = """## Python API (drivers/)
 - `drivers.codec.Codec(protocol=None)[name] -> FrameCodec`: `encode(values) -> bytes` (strict,
   CRC filled), `decode(data) -> dict`, `decode_checked(data) -> dict | None`, and the cantools
   reference path `encode_cantools`/`decode_cantools`.
-- `drivers.host.HostDrivers(mapping=None, timeout_ticks=3)`: `command(tick, speed_ref, tl,
-  drive_enable, load_enable, ftc_enable) -> can.Message`, `receive(msg, tick) -> Verdict`,
-  `feedback(tick) -> Feedback`, `estop(reason) -> can.Message`.
+- `drivers.host.HostDrivers(mapping=None, timeout_ticks=3, answers_only=False,
+  plausibility=())`: `command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable) ->
+  can.Message`, `receive(msg, tick) -> Verdict`, `feedback(tick) -> Feedback`,
+  `estop(reason) -> can.Message`. `plausibility` takes `drivers.plausibility.Bound(value,
+  limit)`, `Step(value, per_tick)` and `Proportional(value, of, gain, tol)`, SI, values named
+  `"drive.speed"`, `"load.i_a"`... as in the mapping; `hil.host.config.bench_plausibility`
+  derives the host's from the bench profile.
 - `drivers.bench_node.BenchNode()`: `receive(msg, tick) -> Verdict` with hooks `on_command`,
   `on_estop`, `on_bench_ctrl`; `answer(cmd_tick, drive, load, drive_slow) -> [can.Message]`.
 - `drivers.bus.open_bus(spec, receive_ids=()) -> can.BusABC`.

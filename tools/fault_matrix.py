@@ -300,6 +300,21 @@ def rewrite(frame_id: int, start_after: int = 0, **changes) -> Wire:
     return wire
 
 
+def runaway(frame_id: int, signal: str, per_tick: float) -> Wire:
+    """``signal`` of ``frame_id`` reported ``per_tick`` higher each tick from the onset on: a
+    reading that runs away at a rate the bench could really reach."""
+    codec = HostDrivers().codec
+
+    def wire(frames, k, onset):
+        if k < onset:
+            return frames
+        fc = codec.by_id[frame_id]
+        return [_rewrite(m, codec, **{signal: fc.decode(bytes(m.data))[signal]
+                                      + per_tick * (k - onset + 1)})
+                if m.arbitration_id == frame_id else m for m in frames]
+    return wire
+
+
 def arm(kind: str, target: str, param: int = 1, duration: int = 0):
     return lambda emu, k: emu.faults.arm(kind, target, param, duration, k)
 
@@ -347,8 +362,14 @@ def lockstep_cases() -> list[tuple[str, str, dict, int | None]]:
          dict(at_onset=lambda emu, k: setattr(emu, "open_mask", 0b00001)), None),
         ("drive reports FAULT state", "FAULT", dict(wire=rewrite(DRIVE_FB, State=3)), 2),
         ("load reports FAULT state", "SAFE (trip)", dict(wire=rewrite(LOAD_FB, State=3)), 2),
-        ("over-speed reported (1100 rpm > 1050)", "FAULT",
-         dict(wire=rewrite(DRIVE_FB, ShaftSpeed=1100.0)), 2),
+        # a reading the shaft cannot follow (the fastest it can change is ~9.5 rpm a tick:
+        # hil.host.config.bench_plausibility) is dropped as implausible, so the drive is lost
+        ("shaft speed reading jumps 400 → 1100 rpm", "FAULT",
+         dict(wire=rewrite(DRIVE_FB, ShaftSpeed=1100.0)), LOST_WITHIN),
+        # one it can: from the 350-400 rpm of the onset (the speed loop still settling) at
+        # 8 rpm a tick, past 1050 rpm within 88 ticks, and the FAULT the tick after
+        ("over-speed: reading runs away at 8 rpm/tick (past 1050 rpm)", "FAULT",
+         dict(wire=runaway(DRIVE_FB, "ShaftSpeed", 8.0)), math.ceil((1050 - 350) / 8) + 1),
         # the motor torque at the DBC's limit makes eq. 39 ask for a TL beyond the DC machine's
         # rating: a trip after tl_excess_s = 0.05 s = 50 ticks (profiles/host.yaml)
         ("TL request above the bench rating", "SAFE (trip)",
@@ -456,13 +477,14 @@ def _rt_row(fault, expect, host, result, out: Path, state, within=None, note="")
     leave = next((t - onset for t, text in after), None)
     reaction = " → ".join([after[0][1].split(":")[0]] + [t.split(":")[0].split("→")[1].strip()
                                                           for _, t in after[1:]]) if after else "none"
-    if result.error:
+    if result.error and result.error not in host.reason:
         reaction += f" [{result.error}]"
     estop = any(m.arbitration_id == ESTOP_ID for m in frames if not m.is_rx)
     if estop:
         reaction += " (ESTOP)"
     seen_at = next((t - onset for t, text in host.events if t >= onset), None)
-    return Row(fault, expect, seen_at, f"{reaction}: {host.reason}", host.mode.name, host.failed,
+    reason = host.reason.replace(f"{out}/", "")        # the table names no temporary folder
+    return Row(fault, expect, seen_at, f"{reaction}: {reason}", host.mode.name, host.failed,
                host.reason, lost, _rejected(host), estop, leave, within, note)
 
 

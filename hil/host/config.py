@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from drivers.plausibility import Bound, Proportional, Rule, Step
 from hil.bench.profile import BenchParams
 from hil.config import build, load_yaml, param
 from hil.emulation import EmulationParams, scaling_factor
@@ -58,6 +59,7 @@ class HostSettings:
     supervisor: SupervisorParams
     signals_every: int
     flush_every: int           # ticks between recording flushes
+    plausibility: tuple[Rule, ...] = ()   # what the bench can report (bench_plausibility)
 
 
 def load_host_file(path: str | Path | None = None) -> HostFile:
@@ -87,4 +89,36 @@ def host_settings(h: HostFile, ship: ShipProfile, bench: BenchParams,
         stop_timeout_ticks=ticks(s.stop_timeout_s))
     return HostSettings(dt=dt, emulation=emu, supervisor=sup,
                         signals_every=h.record.signals_every_ticks,
-                        flush_every=ticks(h.record.flush_interval_s))
+                        flush_every=ticks(h.record.flush_interval_s),
+                        plausibility=bench_plausibility(bench, dt))
+
+
+# Above this a winding has failed (insulation class H is rated 180 °C): bounds how fast a
+# hot winding can cool.
+WINDING_TEMP_CEILING_C = 200.0
+
+
+def bench_plausibility(bench: BenchParams, dt: float) -> tuple[Rule, ...]:
+    """What the bench can report, from its physics (drivers.plausibility; the drivers add the
+    wire's resolution and one tick of sampling jitter). Each limit is a bound no healthy bench
+    reaches, not a typical value: a rule the bench could break would stop a good run."""
+    dc, drive, th = bench.dc_machine, bench.drive, bench.thermal
+    # the fastest the shaft can change speed: both machines at full torque the same way, and
+    # the friction at the top speed too (Jb·dω/dt = T − TL − fb·ω)
+    omega_max = rpm_to_rad_s(drive.speed_max_rpm)
+    accel = (drive.torque_limit + dc.torque_max + bench.fb * omega_max) / bench.jb
+    # the fastest the winding can heat (all five phases at the current limit, peak → rms²
+    # halves it) or cool (from the ceiling through the thermal resistance)
+    p_cu = 5 * bench.pmsm.rs * drive.i_max ** 2 / 2
+    heat = (p_cu + (WINDING_TEMP_CEILING_C - th.t_ambient) / th.r_th) / th.c_th
+    return (
+        Step("drive.speed", accel * dt),
+        Step("drive.winding_temp", heat * dt),
+        # the H-bridge limits the current and cannot put out more than its DC bus; the
+        # current loop's overshoot stays within 10 % of the limit
+        Bound("load.i_a", 1.1 * dc.i_max),
+        Bound("load.v_a", dc.udc),
+        # a DC machine's torque is kΦ·Ia (braking the shaft for a negative current); 5 % for
+        # the flux's drift with magnet temperature
+        Proportional("load.torque", "load.i_a", -dc.kphi, 0.05 * dc.torque_max),
+    )

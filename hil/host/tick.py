@@ -55,7 +55,8 @@ class HostTick:
         self.cycle = cycle
         self.scenario = scenario
         self.drivers = drivers or HostDrivers(
-            timeout_ticks=settings.supervisor.link_timeout_ticks, answers_only=True)
+            timeout_ticks=settings.supervisor.link_timeout_ticks, answers_only=True,
+            plausibility=settings.plausibility)
         self.harness = Harness(self.drivers.codec.protocol) if inject else None
         self.supervisor = Supervisor(settings.supervisor, settings.dt)
         self.duration = min(duration, cycle.duration) if duration else cycle.duration

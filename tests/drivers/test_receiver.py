@@ -243,13 +243,13 @@ def test_an_implausible_frame_leaves_the_counter_reference_alone():
 
 def test_every_answer_frame_is_checked_the_slow_one_included(bench):
     # DRIVE_FB2 and LOAD_FB carry a TickEcho too (bench.dbc)
-    host = commanded(HostDrivers(), range(10, 20))
+    host = commanded(HostDrivers(), range(10, 21))
     for msg in (bench.drive_fb2(5, 0.0, 0.0, 60.0, 20.0), bench.load_fb(5, 0.0, 30.0, 0.0,
                                                                          "RUNNING")):
-        assert host.receive(msg, 20) is Verdict.IMPLAUSIBLE_ECHO
-    for msg in (bench.drive_fb2(19, 0.0, 0.0, 60.0, 20.0), bench.load_fb(19, 0.0, 30.0, 0.0,
+        assert host.receive(msg, 21) is Verdict.IMPLAUSIBLE_ECHO
+    for msg in (bench.drive_fb2(20, 0.0, 0.0, 60.0, 20.0), bench.load_fb(20, 0.0, 30.0, 0.0,
                                                                           "RUNNING")):
-        assert host.receive(msg, 20) is Verdict.GOOD
+        assert host.receive(msg, 21) is Verdict.GOOD
 
 
 def test_before_its_first_command_the_host_has_nothing_to_check_against(host, bench):
@@ -265,3 +265,22 @@ def test_a_host_taking_answers_only_takes_nothing_before_its_first_command(bench
     assert host.feedback(0).drive.link is Link.NEVER_SEEN
     host.command(0, 0.0, 0.0, False, False, False)
     assert host.receive(drive_fb(bench, 0), 1) is Verdict.GOOD
+
+
+def slow_answer(echo_tick, counter=1):
+    """A DRIVE_FB2 echoing ``echo_tick`` (values inside the DBC ranges)."""
+    return crafted("DRIVE_FB2", Counter=counter, TickEcho=echo_tick & 0xFF, WindingTemp=40,
+                   IqMain=1.0, IqSec=0.0, DcBusVoltage=60.0)
+
+
+@pytest.mark.parametrize("host_tick, verdict", [
+    (590, Verdict.GOOD), (591, Verdict.IMPLAUSIBLE_ECHO), (595, Verdict.IMPLAUSIBLE_ECHO),
+    # past the 16-bit wrap the Tick sent is host tick - 65,536: 65,546 went out as 10, a
+    # multiple of 10, 65,540 as 4 (bench.dbc: HOST_CMD.Tick 0..65535)
+    (65_546, Verdict.GOOD), (65_540, Verdict.IMPLAUSIBLE_ECHO),
+])
+def test_a_slow_frame_answers_only_commands_whose_tick_is_a_multiple_of_its_period(
+        host_tick, verdict):
+    # bench.dbc: DRIVE_FB2 CycleTicks 10, sent with the answers to Ticks that are multiples of 10
+    host = commanded(HostDrivers(timeout_ticks=12), range(host_tick - 5, host_tick + 1))
+    assert host.receive(slow_answer(host_tick), host_tick + 1) is verdict

@@ -73,7 +73,8 @@ def test_a_flood_of_garbage_on_the_consumed_ids_is_counted_never_used(tmp_path):
     # passes E2E profile 1 (1 in ~11,000, below) is cut by at least (timeout + 1) / 256 = 1/64,
     # ~5,600 garbage frames here. Nothing it took spoiled the run: it ends at its cycle's end.
     used, good = babble.garbage_used(tmp_path / "run" / "frames.blf", b.sent,
-                                     host.s.supervisor.link_timeout_ticks)
+                                     HostDrivers(timeout_ticks=host.s.supervisor.link_timeout_ticks,
+                                                 plausibility=host.s.plausibility))
     assert good == host.drivers.receiver.counts[Verdict.GOOD] and used == 0
     assert host.mode.name == "SAFE" and host.reason == "cycle complete", host.reason
 
@@ -138,13 +139,16 @@ def test_random_frames_pass_the_reception_rules_only_at_the_e2e_profile_1_rate()
     assert abs(accepted - expected) < 5 * math.sqrt(expected), (accepted, expected)
 
 
-# The host's plausibility rule (drivers/receiver.py, rules 7 and 9; drivers/bench.dbc: TickEcho
+# The host's plausibility rule (drivers/receiver.py, rules 7 and 10; drivers/bench.dbc: TickEcho
 # is the low 8 bits of the HOST_CMD Tick answered): a frame drained at tick k is taken only as an
 # answer to one of the commands of ticks k - 1 - timeout .. k - 1 (timeout + 1 of the 256 values
 # the field holds), newer than the one the last frame taken of that ID answered. Conditioned on
 # a good CRC (set with the independent CRC above), a random payload is then taken with
 # probability p_range / 16 * (commands still allowed) / 256; the allowed set is tracked here.
 ECHO_START = {0x180: 16, 0x181: 20, 0x190: 16}   # bench.dbc: SG_ TickEcho start bits
+# bench.dbc CycleTicks; DRIVE_FB2 answers only the commands whose Tick is a multiple of it (its
+# comment there), and the ticks here stay below the 16-bit wrap
+PERIOD = {0x180: 1, 0x181: 10, 0x190: 1}
 
 
 @pytest.mark.parametrize("timeout", [3, 12])
@@ -168,7 +172,8 @@ def test_random_frames_with_a_good_crc_pass_the_echo_rule_at_its_combinatorial_r
             data = bytearray(rng.randbytes(8))
             did = DATA_ID[frame_id]
             data[0] = _crc8_bitwise(bytes((did & 0xFF, did >> 8)) + bytes(data[1:]))
-            allowed = [j for j in range(max(0, k - 1 - timeout), k) if j > last[frame_id]]
+            allowed = [j for j in range(max(0, k - 1 - timeout), k) if j > last[frame_id]
+                       and j % PERIOD[frame_id] == 0]
             expected += _p_range(frame_id) / 16 * len(allowed) / 256
             if drivers.receive((frame_id, bytes(data)), k).name == "GOOD":
                 accepted += 1

@@ -37,6 +37,9 @@ def test_bench_follows_full_scale_reference_within_1pct(tmp_path, short, estimat
     code, summary, out = sil(tmp_path, short, *extra)
     assert code == 0 and summary["final_mode"] == "SAFE" and not summary["failed"]
     assert summary["comparison"]["speed_max_diff_pct_rated"] < 1.0
+    # the emulated bench's every frame is taken: its physics keeps the plausibility rules the
+    # host derives from the same profile (drivers.plausibility), through faults and FTC too
+    assert set(summary["frame_counts"]) == {"GOOD"}
     cols = read_csv(out / "signals.csv")
     if scenario:
         # the drive reconfigured after the scheduled fault: the fault shows in the frame counts
