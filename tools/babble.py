@@ -18,8 +18,9 @@ udp_multicast or vcan nothing limits the rate, so ``--fps`` can go beyond.
 The side-by-side mode needs a bus other processes share: udp_multicast inside tools/netns
 (the default: ``tools/netns run -- .venv/bin/python tools/babble.py --side-by-side``) or
 socketcan:vcan0 (``tools/vcan run -- .venv/bin/python tools/babble.py --side-by-side --bus
-socketcan:vcan0 --rate 200 --no-rt --link-timeout-ticks 100``; the guest is slow and has one
-CPU: a reduced rate, no SCHED_FIFO spin, a looser link timeout). On this VM the two-process
+socketcan:vcan0 --rate 200 --no-rt --link-timeout-ticks 100 --babbler-idle``; the guest is
+slow and has one CPU: a reduced rate, no SCHED_FIFO spin, a looser link timeout, and the
+babbler at SCHED_IDLE, as a node with its own CPU would be). On this VM the two-process
 run needs ``--link-timeout-ticks 50`` too (emulator answers up to 22 ticks late in stalls).
 
 "Garbage values used" counts the host's good frames that are byte for byte a frame the babbler
@@ -202,7 +203,8 @@ def garbage_used(frames_log: Path, sent: set[tuple[int, bytes]],
     return used, good
 
 
-def residual(seconds: float, per_tick: int, seed: int) -> int:
+def residual(seconds: float, per_tick: int, seed: int, rate: float = 1000.0,
+             link_timeout_ticks: int | None = None) -> int:
     """What the reception rules let through of garbage whose CRC passed, measured on a running
     bench: the host tick and the emulator in lockstep (the maneuver cycle, mechanical bench),
     ``per_tick`` random frames on the consumed IDs among each tick's answers, their CRC set
@@ -214,7 +216,9 @@ def residual(seconds: float, per_tick: int, seed: int) -> int:
     from hil.host.tick import HostTick
     from hil.session import open_session
 
-    session = open_session(duration=seconds, mechanical=True)
+    with tempfile.TemporaryDirectory(prefix="babble-") as tmp:
+        host_yaml = _host_profile(Path(tmp), rate, link_timeout_ticks)
+        session = open_session(host=str(host_yaml), duration=seconds, mechanical=True)
     codec = HostDrivers().codec
     ids = consumed_ids()
     print(f"residual: {per_tick} random frames a tick on {', '.join(f'0x{i:03X}' for i in ids)}, "
@@ -238,7 +242,7 @@ def residual(seconds: float, per_tick: int, seed: int) -> int:
         host.drivers.receive = receive
         to_host: list = []
         sent = 0
-        for k in range(round((seconds + 1.0) / settings.dt)):
+        for k in range(round((seconds + 10.0) / settings.dt)):   # start-up and stop included
             out = host.step(k, to_host)
             garbage.clear()
             to_host = []
@@ -297,12 +301,14 @@ def _wait_line(proc_log: Path, text: str, timeout: float = 30.0) -> None:
 def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float | None,
             seed: int, cpus: tuple[str, str] | None, share: float = 0.5,
             link_timeout_ticks: int | None = None, rt: bool = True,
-            host_timeout: float | None = None, flush_interval_s: float | None = None) -> dict:
+            host_timeout: float | None = None, flush_interval_s: float | None = None,
+            babbler_idle: bool = False) -> dict:
     """hil bench + hil run (+ a babbler): the host's summary and what it used.
     ``link_timeout_ticks`` replaces the host profile's (None: the shipped one); ``rt=False``
     runs bench and host without SCHED_FIFO (a one-CPU guest: a real-time spin there starves
     the other processes); ``host_timeout``: wall seconds ``hil run`` may take (default: the
-    run plus 60 s)."""
+    run plus 60 s); ``babbler_idle``: the babbler under SCHED_IDLE, so that it runs only when
+    host and bench do not (a node with a CPU of its own, on a one-CPU guest)."""
     tmp.mkdir(parents=True)
     host_yaml = _host_profile(tmp, rate, link_timeout_ticks, flush_interval_s)
     pin = (lambda which: ["taskset", "-c", which]) if cpus and shutil.which("taskset") else \
@@ -328,7 +334,8 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
         _wait_line(bench_log, "hil bench: on")
         sent_log = tmp / "babble-sent.txt"
         if babble_fps:
-            blog = start([sys.executable, str(Path(__file__).resolve()), "--bus", bus,
+            idle = ["chrt", "-i", "0"] if babbler_idle and shutil.which("chrt") else []
+            blog = start(idle + [sys.executable, str(Path(__file__).resolve()), "--bus", bus,
                           "--fps", f"{babble_fps:g}", "--seed", str(seed), "--log", str(sent_log),
                           "--consumed-share", f"{share:g}"],
                          "babble", cpus[0] if cpus else "")
@@ -373,7 +380,7 @@ def _link_timeout(host_yaml: Path) -> int:
 def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
                  cpus: tuple[str, str] | None, share: float = 0.5,
                  link_timeout_ticks: int | None = None, rt: bool = True,
-                 flush_interval_s: float | None = None) -> int:
+                 flush_interval_s: float | None = None, babbler_idle: bool = False) -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="babble-") as tmp:
         for r in range(rounds):
@@ -382,7 +389,7 @@ def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
                 s = one_run(Path(tmp) / name, bus, rate, seconds, fps if flooded else None,
                             seed=r + 1, cpus=cpus, share=share,
                             link_timeout_ticks=link_timeout_ticks, rt=rt,
-                            flush_interval_s=flush_interval_s)
+                            flush_interval_s=flush_interval_s, babbler_idle=babbler_idle)
                 rows.append((flooded, s))
                 sch = s["scheduler"]
                 print(f"  {name}: {s['ticks']} ticks, missed {sch['missed_deadlines']} in "
@@ -393,7 +400,8 @@ def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
     print(f"\nbabble side by side: {bus}, host at {rate:g} Hz, {seconds:g} s per run, "
           f"flood {fps:.0f} frames/s, {100 * share:.0f} % of them on the consumed IDs, "
           f"link timeout {timeout} ticks{'' if link_timeout_ticks else ' (shipped)'}, "
-          f"recording flushed every {flush_interval_s or 'shipped'} s\n")
+          f"recording flushed every {flush_interval_s or 'shipped'} s"
+          f"{', babbler under SCHED_IDLE' if babbler_idle else ''}\n")
     print("| run | ticks | missed deadlines | lateness p99 / p99.9 µs | drain limited | rejected "
           "frames (of them implausible echo / value) | garbage used | ended |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -445,19 +453,25 @@ def main(argv=None) -> int:
                          "profile's 0.5 s; a flush compresses the BLF buffer within one tick)")
     ap.add_argument("--no-rt", action="store_true",
                     help="side by side: bench and host without SCHED_FIFO (a one-CPU guest)")
+    ap.add_argument("--babbler-idle", action="store_true",
+                    help="side by side: the babbler under SCHED_IDLE (on a one-CPU guest, a "
+                         "node with its own CPU: its frames load the bus, its CPU time not the "
+                         "host's)")
     ap.add_argument("--residual", action="store_true",
                     help="lockstep: what the rules let through of CRC-valid garbage, without and "
-                         "with the plausibility rules (--seconds, default 20; --per-tick)")
+                         "with the plausibility rules (--seconds, default 20; --per-tick; "
+                         "--rate; --link-timeout-ticks)")
     ap.add_argument("--per-tick", type=int, default=20, help="residual: garbage frames a tick")
     args = ap.parse_args(argv)
     if args.residual:
-        return residual(args.seconds or 20.0, args.per_tick, args.seed)
+        return residual(args.seconds or 20.0, args.per_tick, args.seed, args.rate,
+                        args.link_timeout_ticks)
     fps = args.fps if args.fps is not None else saturation_fps()
     if args.side_by_side:
         cpus = tuple(args.cpus.split(",")) if args.cpus else None
         return side_by_side(args.bus or MULTICAST, args.rate, args.seconds or 10.0, args.rounds,
                             fps, cpus, args.consumed_share, args.link_timeout_ticks,
-                            not args.no_rt, args.flush_interval_s)
+                            not args.no_rt, args.flush_interval_s, args.babbler_idle)
     if not args.bus:
         ap.error("--bus is required for the flood")
     return flood(args.bus, fps, args.seconds, args.seed, args.log, args.consumed_share)

@@ -192,7 +192,12 @@ def test_random_frames_with_a_good_crc_pass_the_echo_rule_at_its_combinatorial_r
 # one_run's 62 s limit under the flood), 100 ticks (0.5 s) before a controller counts as lost
 # (the guest stalls).
 # The flood is 1,000 frames/s, 5 per 5 ms tick, half on the consumed IDs: 1,000 garbage frames
-# on them in the 2 s run, where the rules without the echo check would take one in ~11,000.
+# on them in the 2 s run. E2E profile 1 alone takes one in ~11,000. `tools/babble.py --residual
+# --rate 200 --link-timeout-ticks 100 --seconds 120 --per-tick 8` (lockstep, frames whose CRC is
+# set right) measured what the other rules leave: with the echo rules only, 8 of 25,848 (one
+# random frame in ~830,000; the test failed one CI run so); with the plausibility rules too, 1 of
+# 192,016 (one in ~4.9·10^7, once in ~49,000 runs of this test). The babbler runs under
+# SCHED_IDLE: a stranger on a real bus has its own CPU, not the guest's only one.
 # The bound: `hil run` gets 90 s of wall time (measured here: ~25 s, start-up mostly, for 433
 # ticks; the whole test ~45 s), then one_run's subprocess.TimeoutExpired fails the test.
 GUEST_RATE_HZ, GUEST_LINK_TIMEOUT, GUEST_FPS, GUEST_RUN_S = 200.0, 100, 1000.0, 2.0
@@ -206,7 +211,7 @@ def test_flood_on_vcan_in_the_guest_is_counted_and_the_run_ends_as_designed(tmp_
     s = babble.one_run(tmp_path / "flood", "socketcan:vcan0", rate=GUEST_RATE_HZ,
                        seconds=GUEST_RUN_S, babble_fps=GUEST_FPS, seed=5, cpus=None,
                        link_timeout_ticks=GUEST_LINK_TIMEOUT, rt=False,
-                       host_timeout=GUEST_HOST_WALL_S)
+                       host_timeout=GUEST_HOST_WALL_S, babbler_idle=True)
     assert s["host_exit"] == 0 and s["final_mode"] == "SAFE", (s["reason"], s["host_stderr"])
     assert s["reason"] == "cycle complete"
     rejected = sum(v for k, v in s["frame_counts"].items() if k != "GOOD")
