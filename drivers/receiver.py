@@ -32,12 +32,12 @@ an answer to it — random payloads (a babbling node) pass the CRC 1 time in 256
 1 in 15, and this check takes a further (window + 1) / 2^bits of them (and of a frame sent
 every P-th tick, with the answers to the commands whose tick is a multiple of P, 1/P of those);
 a frame answering a command no newer than the last good answer takes all but those still
-unanswered. Rules 7 and 8
-come before the counter check and leave the counter reference alone (the frame is not believed
-to come from the controller; a CRC passed by chance must not desynchronise the real stream);
-rule 10 comes after it, so a duplicated or reordered frame keeps its counter class. What was sent is
-:class:`CommandWindow`, kept by the sender (``drivers.host.HostDrivers``): the rule depends only
-on the node's own commands, never on a clock, so a replay of a recording classifies alike.
+unanswered. Rules 7 and 8 come before the counter check and leave the counter reference alone
+(the frame is not believed to come from the controller; a CRC passed by chance must not
+desynchronise the real stream); rule 10 comes after it, so a duplicated or reordered frame
+keeps its counter class. What was sent is :class:`CommandWindow`, kept by the sender
+(``drivers.host.HostDrivers``): the rule depends only on the node's own commands, never on a
+clock, so a replay of a recording classifies alike.
 """
 
 from __future__ import annotations
