@@ -347,8 +347,10 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
                               "--out", str(out)] + no_rt
         if cpus:
             host_argv += ["--cpu", cpus[1]]
+        steal0 = _steal_ms(cpus[1] if cpus else None)
         done = subprocess.run(host_argv, cwd=ROOT, capture_output=True, text=True,
                               timeout=host_timeout or seconds + 60)
+        steal = _steal_ms(cpus[1] if cpus else None) - steal0
     finally:
         for p, f in reversed(procs):
             if p.poll() is None:
@@ -361,6 +363,7 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
             f.close()
     summary = json.loads((out / "summary.json").read_text())
     summary["host_exit"] = done.returncode
+    summary["steal_ms"] = steal
     summary["host_stderr"] = done.stderr.strip().splitlines()[-1:] if done.stderr.strip() else []
     if babble_fps and sent_log.exists():
         summary["garbage_used"], summary["good"] = garbage_used(
@@ -369,6 +372,22 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
     else:
         summary["garbage_used"], summary["good"] = 0, None
     return summary
+
+
+def _steal_ms(cpu: str | None) -> float:
+    """Time the hypervisor took from ``cpu`` (all CPUs: None) since boot, ms (/proc/stat's
+    steal column, in USER_HZ ticks; 0 where there is none). A VM's vCPU stalls show there, and
+    they are what misses deadlines here, flood or not."""
+    try:
+        lines = Path("/proc/stat").read_text().splitlines()
+    except OSError:
+        return 0.0
+    name = "cpu" if cpu in (None, "") else f"cpu{cpu}"
+    for line in lines:
+        fields = line.split()
+        if fields and fields[0] == name and len(fields) > 8:
+            return int(fields[8]) * 1000 / os.sysconf("SC_CLK_TCK")
+    return 0.0
 
 
 def _link_timeout(host_yaml: Path) -> int:
@@ -402,15 +421,16 @@ def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
           f"link timeout {timeout} ticks{'' if link_timeout_ticks else ' (shipped)'}, "
           f"recording flushed every {flush_interval_s or 'shipped'} s"
           f"{', babbler under SCHED_IDLE' if babbler_idle else ''}\n")
-    print("| run | ticks | missed deadlines | lateness p99 / p99.9 µs | drain limited | rejected "
-          "frames (of them implausible echo / value) | garbage used | ended |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| run | ticks | missed deadlines | host CPU stolen ms | lateness p99 / p99.9 µs | drain "
+          "limited | rejected frames (of them implausible echo / value) | garbage used | ended |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for flooded, s in rows:
         sch, c = s["scheduler"], s["counts"]
         rejected = sum(v for k, v in s["frame_counts"].items() if k != "GOOD")
         echo = s["frame_counts"].get("IMPLAUSIBLE_ECHO", 0)
         value = s["frame_counts"].get("IMPLAUSIBLE_VALUE", 0)
         print(f"| {'flood' if flooded else 'quiet'} | {s['ticks']} | {sch['missed_deadlines']} | "
+              f"{s['steal_ms']:.0f} | "
               f"{sch['lateness_us']['p99']:.0f} / {sch['lateness_us']['p99.9']:.0f} | "
               f"{c.get('drain_limited', 0)} | {rejected:,} ({echo:,} / {value:,}) + "
               f"{c.get('filtered', 0):,} filtered | "
@@ -427,7 +447,9 @@ def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
     ml = statistics.median(s["scheduler"]["missed_deadlines"] for f, s in rows if f)
     print(f"\nmissed deadlines: quiet {quiet} in {tq:,} ticks ({1e3 * quiet / max(tq, 1):.2f} per 1000), "
           f"flooded {loud} in {tl:,} ticks ({1e3 * loud / max(tl, 1):.2f} per 1000); "
-          f"median per run: quiet {mq:g}, flooded {ml:g}; garbage values used {used}")
+          f"median per run: quiet {mq:g}, flooded {ml:g}; host CPU stolen by the hypervisor: "
+          f"quiet {sum(s['steal_ms'] for f, s in rows if not f):.0f} ms, flooded "
+          f"{sum(s['steal_ms'] for f, s in rows if f):.0f} ms; garbage values used {used}")
     return 0
 
 

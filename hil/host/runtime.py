@@ -31,6 +31,7 @@ from hil.host.tick import HOST_COLUMNS, HostTick
 from hil.record import CsvStream, FrameRecorder
 
 MAX_DRAIN = 64          # frames drained per tick at most: a babbling node cannot stall the tick
+BACKLOG_MAX = 10_000    # frames drained before the first tick at most
 TAIL_TICKS = 20         # disabled commands sent after SAFE/FAULT before leaving
 BUS_ERRORS_TO_TRIP = 3  # consecutive send/receive failures that end the run
 TIMING_COLUMNS = ("tick", "deadline_k", "lateness_us", "response_us", "compute_us")
@@ -97,6 +98,13 @@ class HostRuntime:
         n = 0
         done_at = None
         try:
+            # what waits on the bus before the first tick (a babbler's backlog since the bus
+            # opened) is taken now, outside any deadline: classified as tick 0's drain would
+            # (nothing can answer a command not yet sent) and recorded first, where a replay
+            # puts it too. Left to tick 0, a flood's backlog cost the first 3 deadlines.
+            for m in self._drain(BACKLOG_MAX):
+                host.drivers.receive(m, 0)
+                recorder.write(m, True)
             while True:
                 k, late = sched.wait_next()
                 t_wake = time.monotonic_ns()
@@ -159,8 +167,8 @@ class HostRuntime:
         return RunResult(host, counts, sched, grants, response, error)
 
     # -----------------------------------------------------------------------------------------
-    def _drain(self) -> list:
-        """Up to MAX_DRAIN frames waiting now, the ones the receive filter rejects included.
+    def _drain(self, budget: int = MAX_DRAIN) -> list:
+        """Up to ``budget`` frames waiting now, the ones the receive filter rejects included.
 
         Not ``bus.recv(timeout=0)``: where python-can filters in software (udp_multicast,
         virtual, interfaces without hardware filters) it returns None at the first frame its
@@ -170,7 +178,7 @@ class HostRuntime:
         frames = []
         bus = self.bus
         recv = bus._recv_internal
-        for _ in range(MAX_DRAIN):
+        for _ in range(budget):
             try:
                 msg, filtered = recv(timeout=0.0)
             except can.CanError as exc:

@@ -109,3 +109,30 @@ def test_a_bus_that_goes_away_ends_the_run_with_its_error(tmp_path):
                                    realtime=False, status=False)
     assert result.host.failed and "send failed" in result.error and "Network is down" in result.error
     assert result.counts.ticks == 3                       # BUS_ERRORS_TO_TRIP
+
+
+def test_a_backlog_waiting_before_the_first_tick_is_recorded_first_and_replays(tmp_path):
+    # 300 DRIVE_FB frames of an earlier run sit on the bus when the host starts: none can answer
+    # a command not yet sent (drivers/receiver.py: no answers before the first command). They
+    # are classified and recorded before the first HOST_CMD, and the recording replays as the
+    # host ran (DESIGN.md: replay reproduces the commands bit for bit).
+    from drivers.bench_node import BenchNode
+    from hil.replay.check import check
+
+    s = session(1.0)
+    emu = Emulator(s.bench, s.settings.dt, accept_bench_ctrl=True)
+    old = BenchNode()
+    with open_bus("virtual:rt-backlog") as bench_bus, \
+            open_bus("virtual:rt-backlog", host_receive_ids(HostDrivers())) as host_bus:
+        for j in range(300):
+            bench_bus.send(old.drive_fb(j, 10.0, 0.5, "RUNNING", 0, False))
+        result, summary = run_host(s, host_bus, tmp_path, bus_spec="virtual", bitrate=None,
+                                   realtime=False, status=False,
+                                   peer=lambda n: poll(emu, bench_bus, n))
+    assert result.host.mode == Mode.SAFE and result.host.reason == "cycle complete"
+    assert summary["frame_counts"]["IMPLAUSIBLE_ECHO"] == 300
+    frames = log(tmp_path)
+    first_cmd = next(i for i, m in enumerate(frames) if m.arbitration_id == 0x080)
+    assert first_cmd == 300 and all(m.is_rx for m in frames[:300])
+    assert result.counts.drain_limited == 0     # tick 0 did not have to take them
+    assert check(tmp_path / "frames.blf").identical
