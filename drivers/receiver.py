@@ -175,6 +175,10 @@ class Receiver:
             self._streams[fc.frame_id] = _Stream(fc, counts)
         self._known = set(codec.by_id)
         self.lost: Counter[str] = Counter()
+        # per consumed frame, the last one dropped: (verdict, tick), to say why a stream went
+        # quiet (HostTick names it when a controller is lost)
+        self.last_rejected: dict[str, tuple[Verdict, int]] = {}
+        self._tick = 0
 
     def check_answers(self, name: str, echo_signal: str, window: CommandWindow,
                       tick_modulus: int | None = None) -> None:
@@ -195,6 +199,7 @@ class Receiver:
 
     def classify(self, msg, tick: int) -> Reception:
         """Classify ``msg`` (a ``can.Message`` or ``(arbitration_id, data)``) received at ``tick``."""
+        self._tick = tick
         if type(msg) is tuple:
             frame_id, data = msg
             dlc = len(data)
@@ -274,6 +279,7 @@ class Receiver:
     def _count(self, verdict: Verdict, name: str, lost: int = 0) -> Reception:
         self.counts[verdict] += 1
         self.frame_counts[name][verdict] += 1
+        self.last_rejected[name] = (verdict, self._tick)
         return Reception(verdict, name, None, lost)
 
     # -- the last good value of each frame ---------------------------------------------------

@@ -176,11 +176,27 @@ class HostTick:
         """The supervisor changed mode (step() calls this only then)."""
         text = f"{self._mode.name} → {dec.mode.name}"
         if dec.reason and dec.mode in (Mode.STOPPING, Mode.SAFE, Mode.FAULT):
-            text += f": {dec.reason}"
+            if self._mode in (_RUN, Mode.ARMED):
+                self.supervisor.reason = self._why_lost(dec.reason)
+            text += f": {self.supervisor.reason}"
         self.events.append((k, text))
         if dec.mode == Mode.RUN:
             self.k_run = k
         self._mode = dec.mode
+
+    def _why_lost(self, reason: str) -> str:
+        """``reason``, and for a lost controller whether its frames stopped coming or kept
+        coming and were dropped (a drive reporting speeds the shaft cannot reach is alive)."""
+        d = self.drivers
+        for ctl, words in ((d.drive, "drive controller lost"), (d.load, "load controller lost")):
+            if words in reason and ctl.main is not None:
+                rejected = d.receiver.last_rejected.get(ctl.main)
+                if rejected is None or (ctl.main_tick is not None and rejected[1] <= ctl.main_tick):
+                    return f"{reason}, none arrived since"
+                verdict, tick = rejected
+                return f"{reason}, frames arrived but were dropped (the last at tick {tick}: " \
+                       f"{verdict.value})"
+        return reason
 
     def _scenario_events(self, k: int, t_cycle: float, out: list) -> None:
         events = self.scenario.events

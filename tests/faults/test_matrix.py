@@ -95,3 +95,16 @@ def test_host_killed_with_sigkill_bench_zeroes_torque_and_the_log_is_readable(tm
     assert r["logged_commands"] > 1000
     lost = r["bench_answered"] - r["logged_commands"]
     assert lost <= 500 + 2, r                             # + the commands in flight
+
+
+@pytest.mark.parametrize("fault, why", [
+    # the drive still sends, but what it sends cannot be (drivers/plausibility.py) ...
+    ("shaft speed reading jumps 400 → 1100 rpm", "dropped (the last at tick"),
+    ("bad CRC on every DRIVE_FB", "bad CRC"),
+    # ... or it has stopped sending
+    ("emulator stops answering (SILENT both)", "none arrived since"),
+])
+def test_a_lost_controller_says_whether_its_frames_stopped_or_were_dropped(rows, fault, why):
+    assert "controller lost" in rows[fault].reason and why in rows[fault].reason
+    if "jumps" in fault:
+        assert rows[fault].reason.endswith("value the bench cannot report)")
