@@ -154,14 +154,14 @@ def read_sent(path: Path) -> set[tuple[int, bytes]]:
 
 
 def run_drivers(run: Path) -> HostDrivers:
-    """Fresh host drivers with the reception rules a run's host had (link timeout and
-    plausibility, from the profiles its manifest keeps)."""
+    """Fresh host drivers with the reception rules a run's host had (from the profiles its
+    manifest keeps)."""
+    from hil.host.tick import host_drivers
     from hil.session import session_from_manifest
 
     manifest = run / "manifest.json"
-    s = session_from_manifest(json.loads(manifest.read_text()), str(manifest)).settings
-    return HostDrivers(timeout_ticks=s.supervisor.link_timeout_ticks,
-                       plausibility=s.plausibility)
+    return host_drivers(session_from_manifest(json.loads(manifest.read_text()),
+                                              str(manifest)).settings)
 
 
 def garbage_used(frames_log: Path, sent: set[tuple[int, bytes]],

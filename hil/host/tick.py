@@ -44,6 +44,14 @@ class TickOutput(NamedTuple):      # immutable like a frozen dataclass, a third 
     mode: Mode
 
 
+def host_drivers(settings: HostSettings) -> HostDrivers:
+    """The host's drivers with its reception rules: its link timeout, no feedback taken before
+    its first command, the bench's plausibility rules. What re-classifies a run's frames must
+    build them so too."""
+    return HostDrivers(timeout_ticks=settings.supervisor.link_timeout_ticks, answers_only=True,
+                       plausibility=settings.plausibility)
+
+
 class HostTick:
     """The host's whole state and its step function (see the module docstring)."""
 
@@ -54,9 +62,7 @@ class HostTick:
         self.plant = plant
         self.cycle = cycle
         self.scenario = scenario
-        self.drivers = drivers or HostDrivers(
-            timeout_ticks=settings.supervisor.link_timeout_ticks, answers_only=True,
-            plausibility=settings.plausibility)
+        self.drivers = drivers or host_drivers(settings)
         self.harness = Harness(self.drivers.codec.protocol) if inject else None
         self.supervisor = Supervisor(settings.supervisor, settings.dt)
         self.duration = min(duration, cycle.duration) if duration else cycle.duration

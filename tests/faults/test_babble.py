@@ -26,6 +26,7 @@ from drivers.bench_node import BenchNode
 from drivers.bus import open_bus
 from drivers.host import HostDrivers
 from drivers.receiver import Verdict
+from hil.host.tick import host_drivers
 
 TICK_FLOOD = 7
 
@@ -73,8 +74,7 @@ def test_a_flood_of_garbage_on_the_consumed_ids_is_counted_never_used(tmp_path):
     # passes E2E profile 1 (1 in ~11,000, below) is cut by at least (timeout + 1) / 256 = 1/64,
     # ~5,600 garbage frames here. Nothing it took spoiled the run: it ends at its cycle's end.
     used, good = babble.garbage_used(tmp_path / "run" / "frames.blf", b.sent,
-                                     HostDrivers(timeout_ticks=host.s.supervisor.link_timeout_ticks,
-                                                 plausibility=host.s.plausibility))
+                                     host_drivers(host.s))
     assert good == host.drivers.receiver.counts[Verdict.GOOD] and used == 0
     assert host.mode.name == "SAFE" and host.reason == "cycle complete", host.reason
 
@@ -217,3 +217,35 @@ def test_flood_on_vcan_in_the_guest_is_counted_and_the_run_ends_as_designed(tmp_
     rejected = sum(v for k, v in s["frame_counts"].items() if k != "GOOD")
     assert rejected > 0                                    # the flood reached the host...
     assert s["good"] and s["garbage_used"] == 0            # ...and none of it was used
+
+
+def test_a_backlog_of_garbage_before_the_first_tick_is_classified_again_as_the_host_did(tmp_path):
+    # 2,000 babbler frames on the consumed IDs with their CRC set right wait on the bus when the
+    # host starts; none can answer a command not yet sent (drivers/receiver.py), so the host
+    # takes none, and classifying its recording again must say the same
+    from hil.bench.emulator import Emulator
+    from hil.bench.process import poll
+    from hil.runner import host_receive_ids, run_host
+    from hil.session import open_session
+
+    s = open_session(cycle="maneuver_120s", duration=0.5, mechanical=True)
+    emu = Emulator(s.bench, s.settings.dt)
+    b = babble.Babbler(seed=9, consumed_share=1.0)
+    codec = HostDrivers().codec
+    with open_bus("virtual:babble-backlog") as bench_bus, \
+            open_bus("virtual:babble-backlog", host_receive_ids(HostDrivers())) as host_bus:
+        for _ in range(2000):
+            m = b.frame()
+            if m.dlc == 8:
+                data = bytearray(m.data)
+                data[0] = _crc8_bitwise(bytes((DATA_ID[m.arbitration_id] & 0xFF,
+                                               DATA_ID[m.arbitration_id] >> 8)) + data[1:])
+                m.data = data
+                b.sent.add((m.arbitration_id, bytes(data)))
+            bench_bus.send(m)
+        result, summary = run_host(s, host_bus, tmp_path, bus_spec="virtual", bitrate=None,
+                                   realtime=False, status=False,
+                                   peer=lambda n: poll(emu, bench_bus, n))
+    assert result.host.reason == "cycle complete"
+    used, good = babble.garbage_used(tmp_path / "frames.blf", b.sent, host_drivers(s.settings))
+    assert used == 0 and good == summary["frame_counts"]["GOOD"]
