@@ -194,10 +194,11 @@ class HostDrivers(Node):
         added (drivers.plausibility)."""
         per_frame: dict[str, tuple[list, list, list]] = {}
 
+        feedback = {"drive": self.mapping.drive, "load": self.mapping.load}
+
         def signal(value: str):
             section, _, domain = value.partition(".")
-            b = next((b for b in getattr(self.mapping, section, ()) if b.domain == domain), None) \
-                if section in ("drive", "load") else None
+            b = next((b for b in feedback.get(section, ()) if b.domain == domain), None)
             if b is None:
                 raise ValueError(f"plausibility rule on {value!r}: no such feedback value in "
                                  f"{self.mapping.path.name}")

@@ -178,7 +178,6 @@ class Receiver:
         # per consumed frame, the last one dropped: (verdict, tick), to say why a stream went
         # quiet (HostTick names it when a controller is lost)
         self.last_rejected: dict[str, tuple[Verdict, int]] = {}
-        self._tick = 0
 
     def check_answers(self, name: str, echo_signal: str, window: CommandWindow,
                       tick_modulus: int | None = None) -> None:
@@ -199,7 +198,6 @@ class Receiver:
 
     def classify(self, msg, tick: int) -> Reception:
         """Classify ``msg`` (a ``can.Message`` or ``(arbitration_id, data)``) received at ``tick``."""
-        self._tick = tick
         if type(msg) is tuple:
             frame_id, data = msg
             dlc = len(data)
@@ -215,9 +213,9 @@ class Receiver:
         name = stream.name
         data = bytes(data)
         if dlc != stream.dlc or len(data) != dlc:
-            return self._count(Verdict.WRONG_DLC, name)
+            return self._count(Verdict.WRONG_DLC, name, tick)
         if stream.crc_byte is not None and data[stream.crc_byte] != stream.crc(data):
-            return self._count(Verdict.BAD_CRC, name)
+            return self._count(Verdict.BAD_CRC, name, tick)
         values = stream.decode_checked(data)
         lost = 0
         verdict = _GOOD
@@ -234,11 +232,11 @@ class Receiver:
                         window is None
                         or stream.answered(window, raw[stream.echo_signal], tick) is not None):
                     stream.last_counter = counter
-            return self._count(verdict, name)
+            return self._count(verdict, name, tick)
         if window is not None:
             answered = stream.answered(window, values[stream.echo_signal], tick)
             if answered is None:
-                return self._count(Verdict.IMPLAUSIBLE_ECHO, name)
+                return self._count(Verdict.IMPLAUSIBLE_ECHO, name, tick)
         rules = stream.rules
         if rules is not None:
             if answered is not None and stream.last_answered is not None:
@@ -246,7 +244,7 @@ class Receiver:
             else:
                 n = None if stream.last_tick is None else tick - stream.last_tick
             if not plausible(rules, values, stream.last_values, n):
-                return self._count(Verdict.IMPLAUSIBLE_VALUE, name)
+                return self._count(Verdict.IMPLAUSIBLE_VALUE, name, tick)
         if stream.sequenced:
             counter = values[COUNTER_SIGNAL]
             previous = stream.last_counter
@@ -260,11 +258,11 @@ class Receiver:
                     lost = delta - 1
                     self.lost[name] += lost
         if verdict is not _GOOD:
-            return self._count(verdict, name, lost)
+            return self._count(verdict, name, tick, lost)
         if answered is not None:
             previous = stream.last_answered
             if previous is not None and answered <= previous:
-                return self._count(Verdict.IMPLAUSIBLE_ECHO, name)
+                return self._count(Verdict.IMPLAUSIBLE_ECHO, name, tick)
             stream.last_answered = answered
         stream.last_values = values
         stream.last_tick = tick
@@ -276,10 +274,10 @@ class Receiver:
         self.counts[verdict] += 1
         return Reception(verdict, name, None, 0)
 
-    def _count(self, verdict: Verdict, name: str, lost: int = 0) -> Reception:
+    def _count(self, verdict: Verdict, name: str, tick: int, lost: int = 0) -> Reception:
         self.counts[verdict] += 1
         self.frame_counts[name][verdict] += 1
-        self.last_rejected[name] = (verdict, self._tick)
+        self.last_rejected[name] = (verdict, tick)
         return Reception(verdict, name, None, lost)
 
     # -- the last good value of each frame ---------------------------------------------------
