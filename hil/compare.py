@@ -1,4 +1,5 @@
-"""Emulated run against the full-scale reference: the figures of merit of issue 3."""
+"""Emulated run against the full-scale reference: speed and torque differences, the
+figures of merit of the emulation (docs/design/architecture.md, targets)."""
 
 from __future__ import annotations
 

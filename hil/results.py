@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-# The columns every run writes (issue 2); runs may add more after these.
+# The columns every run writes, so any run compares with any other; runs may add more after these.
 CORE_COLUMNS = ("t_s", "omega_ref_rpm", "omega_rpm", "torque_ref_Nm", "torque_Nm", "vs_kt",
                 "qp_Nm", "tp_N", "rt_N", "pe_W", "pa_W", "J")
 

@@ -2,18 +2,18 @@
 # Speeds in rpm here (an edge); the host converts to rad/s. Bench inertia, scaling factor k and
 # the load rating are not repeated here: they come from the bench and ship profiles.
 
-rate_hz: 1000                 # DESIGN.md default; 100 Hz - 5 kHz allowed
+rate_hz: 1000                 # the default (docs/design/realtime.md); 100 Hz - 5 kHz allowed
 
 emulation:
   # dω/dt estimator of eq. 39: 'model' uses the measured motor torque (Jt·dω/dt = T − Qp),
   # 'derivative' a filtered derivative of the measured speed. Default chosen from the loop-delay
-  # study in the README ("Which dω/dt estimator").
+  # study (docs/studies/estimator.md).
   estimator: model
   derivative_tau_s: 0.005     # ≈ 5 ticks: filters the 0.1 rpm speed quantisation of DRIVE_FB
   tl_rate_max_Nm_s: 200.0     # slew limit of TL: 0 → the DC machine's 4.6 N·m in 23 ms
 
 supervisor:
-  link_timeout_ticks: 3       # DESIGN.md reception rules: lost after 3 ticks without a good frame
+  link_timeout_ticks: 3       # docs/design/reception.md: lost after 3 ticks without a good frame
   start_timeout_s: 5.0        # both controllers must be seen healthy within this
   settle_s: 0.1               # both links answering within the timeout this long before arming:
                               # a Python emulator's first ~30 answers came in 4-8 ms bursts here

@@ -3,14 +3,14 @@
 #
 # Table I gives length, breadth, mass, Dp, Z, P/D, Ae/A0 and rho; everything else below is
 # assumed, and each value says where it comes from. The paper's figures do not fit one another
-# exactly (DESIGN.md, "Calibrating the vessel"), so this set was calibrated on the steady state
+# exactly (docs/calibration.md), so this set was calibrated on the steady state
 # at the top of the navigation cycle, 850 rpm, solved with hil.ship.motion.steady_state:
 #
 #                      model     paper (read off the figures)
 #   ship speed Vs      10.75 kt  ~10-11 kt          (Fig. 12)
 #   torque Qp          4.94 kN*m ~4.5-5 kN*m        (Fig. 13)
 #   resistance Rt      32.1 kN   ~3e4 N             (Fig. 14)
-#   thrust Tp          37.8 kN   ~3e4 N, = Rt       (Fig. 14)  Tp = Rt/(1-t): not met, see README
+#   thrust Tp          37.8 kN   ~3e4 N, = Rt       (Fig. 14)  Tp = Rt/(1-t): not met
 #   Pe = Rt*Vs         178 kW    ~1.8e5 W           (Fig. 15)
 #   Pa = omega*Qp      440 kW    ~4.3e5 W           (Fig. 16)
 #   Pe/Pa              0.40      0.4-0.5, "Pa almost twice Pe"
@@ -20,7 +20,7 @@
 # Va >= 4.6 m/s. With the ~10.8 kt of Fig. 12 that leaves a wake fraction of ~0.15 (a larger w
 # would make the ship slower than 10-11 kt or the torque larger than 5 kN*m). With t = 0 (the
 # paper's eq. 8) the same hull settles at 11.4 kt with Pe/Pa = eta0/(1-w) = 0.50; a thrust
-# deduction t = 0.15 (DESIGN.md: 0.15-0.2 is typical of such hulls) gives
+# deduction t = 0.15 (0.15-0.2 is typical of such hulls, docs/calibration.md) gives
 # eta_H = (1-t)/(1-w) = 1 and Pe/Pa = eta0 = 0.40, Pa ~2.5 Pe. The wave curve is then shaped so
 # Rt crosses Tp(1-t) at ~10.75 kt and has Fig. 4's shape.
 description: "25 m Danish-seine fishing vessel, 351 t, B4-80 screw (Nounou et al. 2018, Table I)"
@@ -55,7 +55,7 @@ hull:
   # Sea water at 15 degC (ITTC 7.5-02-01-03 fresh/sea water tables: 1.1883e-6 m^2/s).
   nu: 1.1883e-6
   # Wave-resistance coefficient against Froude number, calibrated (not predicted: a
-  # Holtrop-Mennen estimate for this hull gives more than Fig. 4's 27 kN at 10 kt, DESIGN.md).
+  # Holtrop-Mennen estimate for this hull gives more than Fig. 4's 27 kN at 10 kt).
   # Small below Fn 0.25 (Rt is mostly friction there, ~1.4 kN at 4 kt), rising steeply from
   # Fn 0.28 (8.5 kt) to 0.33 (10 kt), the prismatic hump of a short full hull, then nearly
   # flat to the main hump at Fn ~0.5. Monotone cubic (PCHIP) between points, so Rt(Vs) is
@@ -86,7 +86,7 @@ ship:
   length_m: 25.0     # Table I
   breadth_m: 6.0     # Table I
   w: 0.15            # wake fraction: see the calibration above (single-screw boats 0.1-0.3)
-  t: 0.15            # thrust deduction: see the calibration above (DESIGN.md: 0.15-0.2)
+  t: 0.15            # thrust deduction: see the calibration above (docs/calibration.md: 0.15-0.2)
 
 propulsion:
   # Full-scale propulsion motor and shaft line (the reference system of the paper's §IV).

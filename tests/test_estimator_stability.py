@@ -87,7 +87,7 @@ def test_default_estimator_is_stable_at_one_tick_and_the_margin_shrinks_with_del
 def test_default_at_one_tick_follows_the_reference_with_a_quiet_load(base):
     m = sil(base, base.settings.emulation.estimator, 1)
     assert m["completed"] and not m["failed"]
-    assert m["speed_max_pct"] < 1.0                                  # issue 3's band
+    assert m["speed_max_pct"] < 1.0                                  # the 1 % band
     assert m["dtl_rms_Nm"] < 0.25 * m["slew_per_tick_Nm"]
     assert m["guard_ticks"] <= 0.001 * m["run_ticks"]
     assert es.verdict(m) == "stable"

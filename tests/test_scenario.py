@@ -1,4 +1,4 @@
-"""Fault scenarios: schedule semantics and the one-line refusals of issue 3."""
+"""Fault scenarios: schedule semantics and the one-line refusal of a bad scenario."""
 
 import pytest
 

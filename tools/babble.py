@@ -59,7 +59,7 @@ from drivers.host import HostDrivers  # noqa: E402
 from drivers.receiver import Verdict  # noqa: E402
 
 MULTICAST = "udp_multicast:239.74.163.2"   # python-can's default IPv4 group (tools/netns)
-BITRATE = 1_000_000                        # DESIGN.md default bit rate
+BITRATE = 1_000_000                        # the protocol's default bit rate
 
 
 def saturation_fps(bitrate: int = BITRATE) -> float:

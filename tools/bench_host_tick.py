@@ -10,7 +10,7 @@ The baseline tree is ``git archive <rev>`` in a temporary directory, put first o
 (the venv's editable install points at this tree).
 
     .venv/bin/python tools/bench_host_tick.py                     # baseline HEAD, 20 s trace
-    .venv/bin/python tools/bench_host_tick.py --baseline f41f8e2   # before the issue-7 speed-up
+    .venv/bin/python tools/bench_host_tick.py --baseline f41f8e2   # before its 1.7x speed-up
     taskset -c 1 .venv/bin/python tools/bench_host_tick.py        # on one quiet core
 """
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: `hil simulate` on the full danish_seine cycle (issue 2 target: < 20 s wall on 2
+"""Benchmark: `hil simulate` on the full danish_seine cycle (target: < 20 s wall on 2
 cores). Prints the median wall time of N runs, the real-time factor and, as an anchor measured
 in the same run, an empty Python loop of the same step count (the interpreter's floor).
 

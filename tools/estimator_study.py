@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Which dω/dt estimator for eq. 39: the loop-delay study of issue 3.
+"""Which dω/dt estimator for eq. 39: the loop-delay study (docs/studies/estimator.md).
 
 Two views of the same loop, side by side:
 
@@ -74,7 +74,7 @@ ESTIMATORS = ("model", "derivative")
 DELAYS = (1, 2, 3, 4, 5)                       # total loop delay, ticks (extra_delay + 1)
 
 # verdict thresholds (see verdict())
-SPEED_OK_PCT = 1.0          # issue 3: within 1 % of rated speed
+SPEED_OK_PCT = 1.0          # target: within 1 % of rated speed
 SPEED_LOST_PCT = 5.0
 DTL_LIMIT_FRACTION = 0.25   # ΔTL RMS as a fraction of the slew limit per tick
 GUARD_LIMIT_FRACTION = 0.01  # guard acting on more than 1 % of the running ticks

@@ -13,7 +13,7 @@ in-process peer; "host killed" runs the emulator alone against its command watch
 "Frames lost from the log" compares what the host was handed and sent with what its recording
 (frames.blf, read back with ``can.LogReader``) holds.
 
-Each case states the outcome the design's rules give (DESIGN.md "Reception rules": a frame
+Each case states the outcome the design's rules give (docs/design/reception.md: a frame
 with a bad CRC or a repeated or skipped counter is dropped; a controller is lost when its last
 good frame is older than 3 ticks; lost drive → FAULT with ESTOP, lost load → STOPPING → SAFE):
 ``recovered`` (the run goes on to the end of its cycle, SAFE and not failed), ``SAFE`` (a trip:
@@ -319,7 +319,7 @@ def arm(kind: str, target: str, param: int = 1, duration: int = 0):
     return lambda emu, k: emu.faults.arm(kind, target, param, duration, k)
 
 
-# timeout of the design (DESIGN.md, profiles/host.yaml supervisor.link_timeout_ticks): a
+# timeout of the design (docs/design/reception.md, supervisor.link_timeout_ticks): a
 # controller is lost when its last good frame is older than this; +1 tick of loop delay (the
 # answer to tick k's command arrives at k+1), +1 for the tick the age first exceeds it
 TIMEOUT = 3

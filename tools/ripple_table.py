@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Torque ripple of the bench drive, healthy and with open phases, as a README table.
+"""Torque ripple of the bench drive, healthy and with open phases, as a markdown table
+(docs/measurements/torque-ripple.md).
 
 At rated speed, steady state, torque mode on an ideal dynamometer (constant speed), averaged
 VSI unless said. Reconfigured cases run at the torque the eq. 32 references give at the current

@@ -49,7 +49,7 @@ BUS = "udp_multicast:239.74.163.2"   # python-can's DEFAULT_GROUP_IPv4; see tool
 NETNS = ROOT / "tools" / "netns"
 DBC = ROOT / "drivers" / "bench.dbc"
 # ``hil bench`` asks for no real-time treatment itself (its garbage collector stays on: 0.6-4 ms
-# pauses, DESIGN.md); --bench-rt starts it through this, which asks for what ``hil run`` gets
+# pauses); --bench-rt starts it through this, which asks for what ``hil run`` gets
 # (SCHED_FIFO, mlockall, frozen and disabled gc) once the imports are done.
 BENCH_RT = ("import sys; from hil.cli import main; import hil.commands.bench; "
             "from hil.host.rt import request_realtime; "
@@ -57,8 +57,8 @@ BENCH_RT = ("import sys; from hil.cli import main; import hil.commands.bench; "
             "sys.exit(main(sys.argv[2:]))")
 HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB, ESTOP = 0x080, 0x180, 0x181, 0x190, 0x010
 MODE_RUN = 2                          # hil.host.supervisor.Mode.RUN, the "mode" column
-COMPUTE_BUDGET = 0.20                 # issue 5: tick compute p99 under 20 % of the period
-SPEED_LIMIT_PCT = 1.0                 # issue 5: shaft within 1 % of rated speed of hil sil
+COMPUTE_BUDGET = 0.20                 # target: tick compute p99 under 20 % of the period
+SPEED_LIMIT_PCT = 1.0                 # target: shaft within 1 % of rated speed of hil sil
 
 
 def inside_netns() -> bool:
@@ -134,7 +134,7 @@ class LogFigures:
 def read_log(path: Path) -> LogFigures:
     """Pair every HOST_CMD with its answers in the host's frame log.
 
-    The host drains at the start of tick j what arrived since tick j-1's commands (DESIGN.md:
+    The host drains at the start of tick j what arrived since tick j-1's commands (the protocol:
     the command doubles as the sync, each controller answers it with one frame), so an answer
     to command j is drained at tick j+1 at the earliest; the log holds what tick j drained
     before tick j's HOST_CMD. The last commands' answers arrive after the host's last drain

@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
     p.add_argument("--accept-bench-ctrl", action="store_true",
                    help="obey BENCH_CTRL fault injection from the bus (off: counted and ignored)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
-    # 100 ms: long enough for this class of VM's scheduling stalls (tens of ms, DESIGN.md),
+    # 100 ms: long enough for this class of VM's scheduling stalls (tens of ms),
     # short enough that a dead host leaves no torque standing on a real shaft
     p.add_argument("--watchdog-ms", type=float, default=100.0,
                    help="zero torque when no HOST_CMD came for this long (default 100 ms)")

@@ -2,7 +2,7 @@
 
 ``request_realtime`` asks for each item on its own and never raises for a refusal: a laptop
 without root still runs, and the end-of-run report says what it lacked. The measured effect of
-each item on this project's machines is in DESIGN.md, "Real time on Linux".
+each item on this project's machines is in docs/design/realtime.md, "Real-time grants".
 
 Everything here applies to the *calling thread* (Linux scheduling policy and affinity are per
 thread; threads started afterwards inherit them), except ``mlockall``, the garbage collector

@@ -3,7 +3,7 @@
 Tick k is due at ``t0 + k·dt`` on a monotonic clock, computed in integer nanoseconds from the
 rate as an exact fraction, so no error builds up over a long run. ``wait_next`` sleeps until
 shortly before the deadline and, when the thread runs under SCHED_FIFO, spins the rest of the
-way (DESIGN.md "Real time on Linux": sleep wake-ups here are late by ~20-100 µs; spinning
+way (docs/design/realtime.md: sleep wake-ups here are late by ~20-100 µs; spinning
 without SCHED_FIFO makes things worse under contention, so it is not done then).
 
 After an overrun the scheduler never runs a burst of ticks to catch up:

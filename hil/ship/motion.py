@@ -5,7 +5,7 @@
     Pe = Rt Vs,  Pa = ω Qp,  ηg = Pe / Pa  eq. 22-24
 
 The paper writes eq. 8 with t = 0; t is kept so the powers of its Figs. 15-16 can be met (see
-the README, "The ship model and its calibration"). The mass is the paper's 351 t without surge
+docs/calibration.md). The mass is the paper's 351 t without surge
 added mass. The time loop belongs to the simulation; :func:`steady_state` gives the
 equilibrium at a constant shaft speed (initial conditions, calibration, Fig. 14 checks).
 """

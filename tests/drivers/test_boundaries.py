@@ -1,4 +1,4 @@
-"""DESIGN.md, Layout: drivers never import physics."""
+"""docs/design/architecture.md, purity rules: drivers never import physics."""
 
 import ast
 from pathlib import Path

@@ -1,4 +1,5 @@
-"""Worst-case bus load: Davis et al. 2007 frame length, DESIGN.md schedule, the hil command."""
+"""Worst-case bus load: Davis et al. 2007 frame length, the schedule of
+docs/design/protocol.md, the hil command."""
 
 import pytest
 
@@ -15,7 +16,7 @@ def test_frame_length_worst_case():
 
 
 def test_design_schedule_load():
-    # DESIGN.md: three frames per tick plus DRIVE_FB2 every 10th tick, 135 bits each
+    # docs/design/protocol.md: three frames per tick plus DRIVE_FB2 every 10th tick, 135 bits each
     expected = (3 + 1 / 10) * 135 * 1000 / 1_000_000
     assert bus_load(1000, 1_000_000).load == pytest.approx(expected)
     assert bus_load(500, 500_000).load == pytest.approx(expected)   # 500 kbit/s at 500 Hz

@@ -1,4 +1,4 @@
-"""The bench DBC against the protocol table of shared/DESIGN.md ("The bench CAN protocol")."""
+"""The bench DBC against the protocol table of docs/design/protocol.md ("Frames")."""
 
 import shutil
 import subprocess
@@ -13,8 +13,8 @@ from hil.errors import ProtocolError
 
 from drivers.dbc import BENCH_DBC, load_protocol
 
-# DESIGN.md protocol table: ID, name, sender -> receivers, cyclic or event
-DESIGN_TABLE = {
+# docs/design/protocol.md frame table: ID, name, sender -> receivers, cyclic or event
+PROTOCOL_TABLE = {
     0x010: ("ESTOP", {"HOST"}, {"DRIVE", "LOAD"}, False),
     0x080: ("HOST_CMD", {"HOST"}, {"DRIVE", "LOAD"}, True),
     0x180: ("DRIVE_FB", {"DRIVE"}, {"HOST"}, True),
@@ -28,13 +28,13 @@ def test_loads_in_cantools_without_warnings():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         db = cantools.database.load_file(str(BENCH_DBC), strict=True)
-    assert {m.frame_id for m in db.messages} == set(DESIGN_TABLE)
+    assert {m.frame_id for m in db.messages} == set(PROTOCOL_TABLE)
 
 
 def test_frames_match_design_table():
     protocol = load_protocol()
     assert set(protocol.nodes) == {"HOST", "DRIVE", "LOAD", "HARNESS"}
-    for frame_id, (name, senders, receivers, cyclic) in DESIGN_TABLE.items():
+    for frame_id, (name, senders, receivers, cyclic) in PROTOCOL_TABLE.items():
         f = protocol.by_id(frame_id)
         assert f.name == name
         assert set(f.senders) == senders and set(f.receivers) == receivers
@@ -44,7 +44,7 @@ def test_frames_match_design_table():
 
 
 def test_periods():
-    # DESIGN.md: HOST_CMD, DRIVE_FB, LOAD_FB every tick; DRIVE_FB2 every 10th tick
+    # docs/design/protocol.md: HOST_CMD, DRIVE_FB, LOAD_FB every tick; DRIVE_FB2 every 10th tick
     protocol = load_protocol()
     assert {f.name: f.cycle_ticks for f in protocol.frames if f.cyclic} == {
         "HOST_CMD": 1, "DRIVE_FB": 1, "LOAD_FB": 1, "DRIVE_FB2": 10}
@@ -53,7 +53,7 @@ def test_periods():
 
 @pytest.mark.parametrize("frame,signal", [("HOST_CMD", "SpeedRef"), ("DRIVE_FB", "ShaftSpeed")])
 def test_speed_resolution(frame, signal):
-    # DESIGN.md: speed to 0.1 rpm over ±3000 rpm
+    # docs/design/protocol.md: speed to 0.1 rpm over ±3000 rpm
     s = load_protocol().frame(frame).signal(signal)
     assert s.unit == "rpm" and s.scale <= 0.1
     assert s.minimum <= -3000 and s.maximum >= 3000
@@ -63,7 +63,7 @@ def test_speed_resolution(frame, signal):
 @pytest.mark.parametrize("frame,signal", [("HOST_CMD", "LoadTorqueRef"), ("DRIVE_FB", "MotorTorque"),
                                           ("LOAD_FB", "LoadTorque")])
 def test_torque_resolution(frame, signal):
-    # DESIGN.md: torque to 1 mN·m over ±30 N·m
+    # docs/design/protocol.md: torque to 1 mN·m over ±30 N·m
     s = load_protocol().frame(frame).signal(signal)
     assert s.unit == "N.m" and s.scale <= 0.001
     assert s.minimum <= -30 and s.maximum >= 30
@@ -79,7 +79,7 @@ def test_cantools_dump_lists_every_frame():
     exe = shutil.which("cantools", path=str(Path(sys.executable).parent))
     out = subprocess.run([exe, "dump", str(BENCH_DBC)], capture_output=True, text=True,
                          check=True).stdout
-    for name, *_ in DESIGN_TABLE.values():
+    for name, *_ in PROTOCOL_TABLE.values():
         assert f"Name:           {name}" in out
 
 

@@ -198,7 +198,7 @@ def test_delay_cleared_by_bench_ctrl_releases_what_it_holds():
 
 
 def test_delay_longer_than_the_timeout_loses_the_drive_until_frames_flow_again():
-    # DESIGN.md: lost when the last good main frame is older than 3 periods (3 ticks). Held 5
+    # docs/design/reception.md: lost when the last good main frame is older than 3 ticks. Held 5
     # ticks from tick 2: nothing arrives on ticks 2..6, so at tick 5 the tick-1 frame is 4 old;
     # from tick 7 the frames flow again, 5 ticks late, which only answered_tick shows
     bench, host, faults = BenchNode(), HostDrivers(), FeedbackFaults()

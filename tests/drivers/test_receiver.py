@@ -113,7 +113,7 @@ GOOD_FB = dict(Counter=1, State=2, TickEcho=1, OpenPhaseMask=0, FtcActive=0, Sha
 @pytest.mark.parametrize("change", [dict(ShaftSpeed=3000.1), dict(ShaftSpeed=-3000.1),
                                     dict(MotorTorque=30.001), dict(State=9), dict(Counter=15)])
 def test_out_of_range_with_valid_crc(host, bench, change):
-    # DESIGN.md: speed range ±3000 rpm, torque ±30 N·m; value table INIT..ESTOP; profile 1 0..14
+    # docs/design/protocol.md: speed ±3000 rpm, torque ±30 N·m; states INIT..ESTOP; counter 0..14
     assert host.receive(drive_fb(bench, 0), 0) is Verdict.GOOD
     assert host.receive(crafted("DRIVE_FB", **{**GOOD_FB, **change}), 1) is Verdict.OUT_OF_RANGE
     fb = host.feedback(1).drive
@@ -121,7 +121,7 @@ def test_out_of_range_with_valid_crc(host, bench, change):
 
 
 def test_link_never_seen_ok_lost(host, bench):
-    # DESIGN.md: lost when the last good frame is older than the timeout (default 3 ticks)
+    # docs/design/reception.md: lost when the last good frame is older than the timeout (3 ticks)
     assert host.feedback(0).drive.link is Link.NEVER_SEEN
     host.receive(drive_fb(bench, 0), 10)
     assert [host.feedback(t).drive.link for t in (10, 13, 14)] == [Link.OK, Link.OK, Link.LOST]

@@ -1,7 +1,7 @@
 """Not letting anyone in: the host acts only on the feedback IDs it consumes; BENCH_CTRL works
 only on the emulator and only when it was started with accept_bench_ctrl; YAML is loaded
 without Python object tags; a run manifest cannot make the program write outside its own
-temporary directory. (DESIGN.md protocol table: BENCH_CTRL is "emulator-only"; DBC comment of
+temporary directory. (docs/design/protocol.md: BENCH_CTRL is emulator-only; DBC comment of
 0x7E0: "A real bench ignores it".)"""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """A babbling node on the bench bus (tools/babble.py): the host keeps its ticks, counts what it
-rejected and uses no frame its reception rules reject (DESIGN.md "Reception rules").
+rejected and uses no frame its reception rules reject (docs/design/reception.md).
 
 The rates: a 1 Mbit/s bus carries at most 1e6 / 135 = 7,407 8-byte standard frames per second
 (worst-case bit stuffing, Davis et al. 2007: 34 + 64 + 13 + 24 bits), 7.4 frames per 1 ms tick;
@@ -52,7 +52,8 @@ def _flood_run(tmp_path, consumed_share, channel):
 
 def test_a_flood_of_other_ids_costs_nothing_and_every_frame_is_counted(tmp_path):
     host, result, b = _flood_run(tmp_path, 0.0, "babble-other")
-    # DESIGN.md: frames of IDs the host does not consume are never used; the run goes on
+    # docs/design/reception.md: frames of IDs the host does not consume are never used; the run
+    # goes on
     assert host.mode.name == "SAFE" and not host.failed and host.reason == "cycle complete"
     # each one seen and rejected, but for the last tick's burst, sent after the last drain
     assert b.count > 5000 and 0 <= b.count - result.counts.filtered <= TICK_FLOOD

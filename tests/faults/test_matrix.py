@@ -1,7 +1,7 @@
-"""The fault matrix (tools/fault_matrix.py): every case ends as DESIGN.md's rules say and the
+"""The fault matrix (tools/fault_matrix.py): every case ends as the design's rules say and the
 recording holds every frame the host handled.
 
-Expected outcomes, from DESIGN.md "Reception rules" and profiles/host.yaml: a frame with a bad
+Expected outcomes, from docs/design/reception.md and profiles/host.yaml: a frame with a bad
 CRC, a repeated or a skipped counter is dropped, so n frames lost in a row leave n + 1 ticks
 without a good frame (the one after a gap is dropped for its skipped counter); a controller is
 lost when its last good frame is older than 3 ticks — a lost drive is a FAULT with ESTOP, a

@@ -1,6 +1,7 @@
 """Numeric guards of the host tick: a non-finite or out-of-envelope value anywhere in the tick
 takes the host to FAULT (or, for a finite TL request beyond the rating, a trip) with the reason,
-and is never sent. DESIGN.md: "any ── non-finite value ──► FAULT (ESTOP, disable)"; the DBC
+and is never sent. docs/design/architecture.md, the supervisor: a non-finite value in any mode
+→ FAULT (ESTOP, disable); the DBC
 carries SpeedRef within ±3000 rpm and LoadTorqueRef within ±30 N·m (drivers/bench.dbc)."""
 
 from __future__ import annotations

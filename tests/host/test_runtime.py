@@ -1,5 +1,6 @@
 """The real-time host on a python-can virtual bus with the emulator as an in-process peer:
-end states and recording completeness for the cases of issue 5 (DESIGN.md: a controller is
+end states and recording completeness when a run is stopped, loses a controller or its bus
+(docs/design/reception.md: a controller is
 lost 3 ticks after its last good frame; the bench must never be left with a torque command)."""
 
 import json
@@ -115,7 +116,7 @@ def test_a_backlog_waiting_before_the_first_tick_is_recorded_first_and_replays(t
     # 300 DRIVE_FB frames of an earlier run sit on the bus when the host starts: none can answer
     # a command not yet sent (drivers/receiver.py: no answers before the first command). They
     # are classified and recorded before the first HOST_CMD, and the recording replays as the
-    # host ran (DESIGN.md: replay reproduces the commands bit for bit).
+    # host ran (docs/design/replay.md: replay reproduces the commands bit for bit).
     from drivers.bench_node import BenchNode
     from hil.replay.check import check
 

@@ -1,4 +1,4 @@
-"""Safety supervisor transitions, driven by hand-made observations (DESIGN.md reception rules:
+"""Safety supervisor transitions, driven by hand-made observations (docs/design/reception.md:
 a controller is lost when its last good frame is older than its timeout, default 3 ticks)."""
 
 import math

@@ -1,5 +1,6 @@
 """The 5-phase drive: fast paths against the reference path, the discretised plant against
-eq. 13 integrated by scipy, the torque-ripple thresholds of issue 3 and the fault sequence."""
+eq. 13 integrated by scipy, the torque-ripple targets (docs/design/architecture.md) and the
+fault sequence."""
 
 import math
 
@@ -60,7 +61,7 @@ def test_discretised_open_phase_plant_matches_eq13_integrated():
 
 def test_healthy_ripple_below_2_percent_at_rated_point():
     r = torque_ripple(D, M.torque_rated, W)
-    assert r.ripple < 0.02                               # issue 3 threshold
+    assert r.ripple < 0.02                               # target: healthy ripple < 2 %
     assert math.isclose(r.mean, M.torque_rated, rel_tol=0.02)
 
 
@@ -72,8 +73,8 @@ def test_open_phases_before_and_after_reconfiguration():
         t_ok = torque_capability(M, D.ctrl.i_max, mask)  # the current-limit derating
         assert t_ok < M.torque_rated
         after = torque_ripple(D, t_ok, W, mask, ftc=True)
-        assert abs(after.mean - t_ok) < 0.02 * t_ok      # issue 3: mean within 2 %
-        assert after.ripple < 0.05                       # issue 3: ripple < 5 %
+        assert abs(after.mean - t_ok) < 0.02 * t_ok      # target: mean within 2 %
+        assert after.ripple < 0.05                       # target: ripple < 5 %
         assert after.peak_current <= D.ctrl.i_max * 1.01
 
 

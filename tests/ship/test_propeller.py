@@ -61,7 +61,7 @@ def test_zero_thrust_advance_ratio():
 
 
 def test_design_note_steady_state_check_values():
-    """DESIGN.md, "Calibrating the vessel" (worked from the Bernitsas 1981 table): B4-80, P/D 0.9,
+    """docs/calibration.md (worked from the Bernitsas 1981 table): B4-80, P/D 0.9,
     D 0.9 m, ρ 1025, a hull with Rt ∝ Vs² giving 27 kN at 10 kt, w = 0.2, t = 0, 850 rpm:
     11.7 kt, Tp = Rt ≈ 37 kN, Qp ≈ 4.9 kN·m, Pa ≈ 434 kW, Pe ≈ 224 kW, Pe/Pa ≈ 0.52."""
     from scipy.optimize import brentq

@@ -1,5 +1,5 @@
-"""Lockstep SIL: the bench under eq. 39 must turn as the full-scale reference does (issue 3:
-within 1 % of rated speed), healthy and with the paper's open-phase faults, for both dω/dt
+"""Lockstep SIL: the bench under eq. 39 must turn as the full-scale reference does (within
+1 % of rated speed), healthy and with the paper's open-phase faults, for both dω/dt
 estimators; and the emulated run must reach the supervisor's end states the way the design says."""
 
 import json

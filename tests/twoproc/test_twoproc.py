@@ -1,8 +1,9 @@
 """``hil bench`` and ``hil run`` as two processes at 1 kHz on python-can's udp_multicast bus, in
 a private loopback-only network namespace (tools/netns), through tools/twoproc.py: a short run,
-the emulator killed mid-run, Ctrl-C on the host (issue 5).
+the emulator killed mid-run, Ctrl-C on the host (the two-process targets of
+docs/design/architecture.md).
 
-The expectations are the protocol's and the supervisor's rules (DESIGN.md): one HOST_CMD per
+The expectations are the protocol's and the supervisor's rules (docs/design/): one HOST_CMD per
 tick, each answered by one DRIVE_FB and one LOAD_FB, DRIVE_FB2 every 10th tick; a controller
 whose last good frame is older than its timeout is lost and the host goes to its safe state;
 the bench must never be left with a torque command. The frame figures come from the host's

@@ -1,10 +1,10 @@
 """``hil bench`` and ``hil run`` as two processes on a real SocketCAN bus, with Debian's can-utils
-as witnesses no one here wrote (issues 5 and 6).
+as witnesses no one here wrote (docs/design/architecture.md, targets).
 
 One run of a short cycle with a phase fault is shared by most tests: ``candump -L`` records the
 wire, a stranger sends frames on IDs outside the bench DBC all along, and the emulator keeps
 running afterwards for ``canplayer`` and ``cansend``. What the tests expect comes from the
-protocol (DESIGN.md, "The bench CAN protocol": one HOST_CMD per tick, answered by one DRIVE_FB
+protocol (docs/design/protocol.md: one HOST_CMD per tick, answered by one DRIVE_FB
 and one LOAD_FB carrying its tick; a frame with a wrong DLC or a bad CRC is counted and dropped),
 the kernel's receive filters (Documentation/networking/can.rst) and the cycle and scenario files
 written here.

@@ -21,7 +21,7 @@ from rows import Row, Skipped
 
 CYCLE = "maneuver_120s"
 QUICK_S = 15.0       # simulated seconds in --quick
-TARGET_RTF = 5.0     # issue 3: hil sil with the electrical model at least 5× real time
+TARGET_RTF = 5.0     # target: hil sil with the electrical model at least 5× real time
 
 
 def _pieces(duration):

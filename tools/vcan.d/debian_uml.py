@@ -1,6 +1,6 @@
 """Prepare a user-mode Linux kernel that has SocketCAN, from Debian's packages, into a cache.
 
-Why each step (facts in DESIGN.md, "vcan without a vcan kernel"):
+Why each step (docs/design/realtime.md, "The vcan guest"):
 - bookworm's and trixie's ``user-mode-linux`` die at boot on this CPU ("ptrace set fp regs
   failed"), so the package comes from testing, or unstable where testing has none or its
   kernel does not boot;
