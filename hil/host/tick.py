@@ -76,6 +76,14 @@ class HostTick:
         self._next_event_t = scenario.events[0].t if scenario.events else math.inf
         self._ftc = False
         self._mode = Mode.INIT
+        # open phases the drive reports that no event of the scenario opens: the bench was
+        # changed from outside the run (a stranger's BENCH_CTRL, a real phase failure)
+        planned = 0
+        for e in scenario.events:
+            planned |= scenario.open_mask_at(e.t)
+        self._unplanned = ~planned
+        self.unplanned_phases = 0
+        self._unplanned_from = 0
 
     # -----------------------------------------------------------------------------------------
     def step(self, k: int, frames: Iterable) -> TickOutput:
@@ -106,6 +114,8 @@ class HostTick:
         w_ref = self.cycle.reference(t_cycle) if running else 0.0
         finite = all(map(math.isfinite, (tp, qp, rt, tl, wanted, w_ref, omega, motor_torque)))
 
+        if dv.get("open_phase_mask", 0) & self._unplanned:
+            self._phases_not_planned(k, dv["open_phase_mask"] & self._unplanned)
         d_age, l_age = d.age(k), ld.age(k)
         d_state, l_state = dv.get("state"), lv.get("state")
         # positional (a third of the keyword call's cost), in the field order of Observation:
@@ -178,6 +188,16 @@ class HostTick:
         sup.mode = Mode.FAULT
         self._mode = Mode.FAULT
 
+    def _phases_not_planned(self, k: int, mask: int) -> None:
+        """The drive reports phases open that the scenario does not open: an event, a failed run
+        and a note in its reason (a run on a bench changed from outside is not the one asked)."""
+        if not self.unplanned_phases:
+            self._unplanned_from = k
+        self.unplanned_phases |= mask
+        self._unplanned &= ~mask
+        self.events.append((k, f"drive reports phase(s) {_phases(mask)} open, which the "
+                               f"scenario does not open"))
+
     def _on_mode(self, k: int, dec: Decision) -> None:
         """The supervisor changed mode (step() calls this only then)."""
         text = f"{self._mode.name} → {dec.mode.name}"
@@ -238,14 +258,18 @@ class HostTick:
 
     @property
     def failed(self) -> bool:
-        return self.supervisor.failed
+        return self.supervisor.failed or bool(self.unplanned_phases)
 
     @property
     def reason(self) -> str:
-        return self.supervisor.reason
+        if not self.unplanned_phases:
+            return self.supervisor.reason
+        note = f"bench changed from outside the run: phase(s) {_phases(self.unplanned_phases)} " \
+               f"open, not by the scenario (from tick {self._unplanned_from})"
+        return f"{self.supervisor.reason}; {note}" if self.supervisor.reason else note
 
 
-def _data_age(fb, k: int) -> int:
+def data_age(fb, k: int) -> int:
     """Ticks since a controller's last good feedback — or, when that feedback arrived late,
     since the command it answers was due (a steadily delayed stream is as stale as its delay;
     an answer to the previous tick's command is fresh)."""
@@ -253,12 +277,17 @@ def _data_age(fb, k: int) -> int:
 
 
 def _fresh_age(age: int | None, answered_tick: int | None, k: int) -> int:
-    """:func:`_data_age` from a controller's main-frame age and answered tick."""
+    """:func:`data_age` from a controller's main-frame age and answered tick."""
     if age is None:
         return 1 << 30
     if answered_tick is None:
         return age
     return max(age, k - 1 - answered_tick)
+
+
+def _phases(mask: int) -> str:
+    """Phase numbers of an open-phase mask (bit 0 = phase 1), as scenario markers write them."""
+    return "+".join(str(i + 1) for i in range(mask.bit_length()) if mask >> i & 1)
 
 
 def _estop_reason(reason: str) -> str:

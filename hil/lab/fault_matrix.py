@@ -1,26 +1,35 @@
-#!/usr/bin/env python3
 """The fault matrix: every fault case run against the bench emulator, one row each —
-fault → detection time (ticks) → reaction → final state → frames lost from the log.
+fault → frames it altered → the host's first sign of it, at which tick → reaction → final state
+→ frames lost from the log.
 
-Most cases run in lockstep SIL (host tick and emulator in one loop, deterministic, ~1 s each):
+Most cases run in lockstep SIL (host tick and emulator in one loop, deterministic, ~0.3 s each):
 the fault is armed in the emulator's own comm-fault injector (the BENCH_CTRL kinds of the DBC),
-or done to the emulator's outgoing frames on their way to the host (``wire``: drops, bursts,
-duplicates, reordering, rewritten values with a correct CRC). The process-level cases (signals,
-a bus that fails, a full disk, an emulator that stops answering) run the real-time host
+done to the bench itself (an open phase, a controller restart), or done to the emulator's
+outgoing frames on their way to the host (``wire``: drops, bursts, duplicates, reordering,
+rewritten values with a correct CRC). The process-level cases (signals, a bus that fails, a
+full disk, an emulator that stops answering) run the real-time host
 (:class:`hil.host.runtime.HostRuntime`) on a python-can virtual bus with the emulator as an
 in-process peer; "host killed" runs the emulator alone against its command watchdog.
 
-"Frames lost from the log" compares what the host was handed and sent with what its recording
-(frames.blf, read back with ``can.LogReader``) holds.
+A row passes only when its fault was injected, detected and handled as the rules say:
+- *injected*: frames were altered on their way to the host, counted by comparing what went
+  into each injecting stage with what came out (not by asking the injector), or frames reported
+  the bench fault; for the process-level cases, the signals sent, the sends and writes refused,
+  the ticks without commands or answers;
+- *detected*: the host's sign of it — a reception class it counted (drivers/README.md,
+  "Reception rules"), the data age it saw, a mode it entered, an event it logged — first shows
+  at the tick the rules give (or within their bound);
+- *handled*: the outcome the rules give — ``recovered`` (the run goes on to the end of its
+  cycle, SAFE and not failed), ``reported`` (it goes on to the end, but ends failed with the
+  fault in its reason), ``SAFE (stop)``, ``SAFE (trip)`` (STOPPING → SAFE, failed) or
+  ``FAULT`` — within the rule's bound on the ticks to leave RUN, with no frame missing from the
+  recording (frames.blf, read back with ``can.LogReader``).
 
-Each case states the outcome the design's rules give (DESIGN.md "Reception rules": a frame
-with a bad CRC or a repeated or skipped counter is dropped; a controller is lost when its last
-good frame is older than 3 ticks; lost drive → FAULT with ESTOP, lost load → STOPPING → SAFE):
-``recovered`` (the run goes on to the end of its cycle, SAFE and not failed), ``SAFE`` (a trip:
-STOPPING → SAFE, failed) or ``FAULT``. tests/faults/test_matrix.py asserts it for every row.
+With the injection switched off (``--no-inject``), every row must fail: the self-check of the
+checks (tests/faults/test_matrix.py runs it).
 
-    .venv/bin/python tools/fault_matrix.py            # every case, markdown table
-    .venv/bin/python tools/fault_matrix.py --fast     # lockstep cases only
+    .venv/bin/python -m hil.lab.fault_matrix            # every case, markdown table
+    .venv/bin/python -m hil.lab.fault_matrix --fast     # lockstep cases only
 """
 
 from __future__ import annotations
@@ -33,31 +42,32 @@ import signal
 import sys
 import tempfile
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import can
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from drivers.bus import open_bus
+from drivers.dbc import load_protocol
+from drivers.harness import Harness
+from drivers.host import HostDrivers
+import hil.bench.emulator as emulator_module
+from hil.bench.emulator import Emulator
+from hil.bench.model import BenchModel
+from hil.bench.process import poll
+from hil.errors import ConfigError, HilError
+from hil.host.runtime import HostRuntime
+from hil.host.supervisor import Mode
+from hil.host.tick import HostTick, data_age
+from hil.record import FrameRecorder
+from hil.runner import host_receive_ids
+from hil.session import Session, open_session
 
-from drivers.bus import open_bus  # noqa: E402
-from drivers.host import HostDrivers  # noqa: E402
-import hil.bench.emulator as emulator_module  # noqa: E402
-from hil.bench.emulator import Emulator  # noqa: E402
-from hil.bench.model import BenchModel  # noqa: E402
-from hil.bench.process import poll  # noqa: E402
-from hil.host.runtime import HostRuntime  # noqa: E402
-from hil.host.supervisor import Mode  # noqa: E402
-from hil.host.tick import HostTick, _data_age  # noqa: E402
-from hil.record import FrameRecorder  # noqa: E402
-from hil.runner import host_receive_ids  # noqa: E402
-from hil.session import Session, open_session  # noqa: E402
-
-ESTOP_ID, HOST_CMD_ID = 0x010, 0x080
-DRIVE_FB, DRIVE_FB2, LOAD_FB = 0x180, 0x181, 0x190
+PROTOCOL = load_protocol()
+ESTOP_ID, HOST_CMD_ID = (PROTOCOL.frame(n).frame_id for n in ("ESTOP", "HOST_CMD"))
+DRIVE_FB, LOAD_FB = (PROTOCOL.frame(n).frame_id for n in ("DRIVE_FB", "LOAD_FB"))
 # A short cycle: from rest to 400 rpm in 0.5 s, held; faults hit at speed. The ramp back at
 # 600 rpm/s (profiles/host.yaml) then takes ~0.7 s.
 CYCLE = "description: fault matrix\npoints: [[0, 0], [0.1, 0], [0.6, 400], [{end}, 400]]\n"
@@ -66,14 +76,36 @@ CYCLE_S = 1.4         # lockstep cycle length
 RT_ONSET_S = 0.8      # the real-time cases: shorter, they take wall time
 RT_CYCLE_S = 1.6
 WATCHDOG_TICKS = 20   # `hil bench --watchdog-ms 20` at 1 kHz (hil/commands/bench.py)
+PHASES_REPORTED = "which the scenario does not open"   # the host's event (hil/host/tick.py)
 
 
 # ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Sign:
+    """The host's first sign of a fault and when the rules say it shows: ``what`` is a
+    reception class (a :class:`drivers.receiver.Verdict` name) the host counts, ``age N`` (its
+    data age reaches N ticks), a mode it enters, or ``phases reported`` (its event); ``at`` the
+    ticks after the onset, exact or a (first, last) window."""
+
+    what: str
+    at: int | tuple[int, int]
+
+    def met(self, tick: int | None) -> bool:
+        lo, hi = (self.at, self.at) if isinstance(self.at, int) else self.at
+        return tick is not None and lo <= tick <= hi
+
+    def __str__(self) -> str:
+        at = self.at if isinstance(self.at, int) else f"{self.at[0]}-{self.at[1]}"
+        return f"{self.what} at {at}"
+
+
 @dataclass
 class Row:
     fault: str
-    expect: str                  # recovered | SAFE (stop) | SAFE (trip) | FAULT
-    detection: int | None        # ticks from onset to the first sign the host (or bench) saw
+    expect: str                  # recovered | reported | SAFE (stop) | SAFE (trip) | FAULT
+    sign: Sign                   # the detection the rules give
+    detected: int | None         # ticks from onset to the host's first ``sign.what``
+    injected: int                # frames altered (or signals, refusals...) by the fault
     reaction: str
     final: str                   # mode at the end
     failed: bool
@@ -84,24 +116,36 @@ class Row:
     react_ticks: int | None = None   # ticks from onset to leaving RUN
     within: int | None = None    # the design's bound on react_ticks
     note: str = ""
+    expect_lost_ok: bool = False
 
     @property
     def outcome(self) -> str:
         if self.final != "SAFE":
             return self.final
-        if self.failed:
-            return "SAFE (trip)"
-        return "recovered" if self.reason == "cycle complete" else "SAFE (stop)"
+        if self.reason.startswith("cycle complete"):
+            return "reported" if self.failed else "recovered"
+        return "SAFE (trip)" if self.failed else "SAFE (stop)"
+
+    @property
+    def problems(self) -> list[str]:
+        """What keeps this row from passing (none: as designed)."""
+        out = []
+        if self.injected <= 0:
+            out.append("fault not injected")
+        if not self.sign.met(self.detected):
+            seen = "never" if self.detected is None else f"at {self.detected}"
+            out.append(f"not detected as designed ({self.sign}; seen {seen})")
+        if self.outcome != self.expect:
+            out.append(f"ended {self.outcome}")
+        if self.within is not None and (self.react_ticks is None or self.react_ticks > self.within):
+            out.append(f"left RUN after {self.react_ticks} ticks (bound {self.within})")
+        if self.lost and not self.expect_lost_ok:
+            out.append(f"{self.lost} frames missing from the recording")
+        return out
 
     @property
     def ok(self) -> bool:
-        if self.outcome != self.expect:
-            return False
-        if self.within is not None and (self.react_ticks is None or self.react_ticks > self.within):
-            return False
-        return self.lost == 0 or self.expect_lost_ok
-
-    expect_lost_ok = False
+        return not self.problems
 
 
 def short_session(duration: float, tmp: Path, **kw) -> Session:
@@ -138,7 +182,8 @@ def _rewrite(msg: can.Message, codec, **changes) -> can.Message:
                        is_extended_id=False, dlc=8, check=False)
 
 
-def _rejected(host: HostTick) -> dict:
+def rejected(host: HostTick) -> dict:
+    """The host's rejected frames by reception class (class name → count)."""
     return {v.name: n for v, n in host.drivers.receiver.counts.items() if n and v.name != "GOOD"}
 
 
@@ -146,6 +191,35 @@ def _log_lost(path: Path, rx: int, tx: int) -> int:
     frames = list(can.LogReader(str(path)))
     got_rx = sum(1 for m in frames if m.is_rx)
     return (rx - got_rx) + (tx - (len(frames) - got_rx))
+
+
+class Witness:
+    """Counts the frames a stage of the way to the host changed: per tick, the frames that did
+    not come out as they went in (dropped, held, rewritten, added; a replaced frame counts
+    once). It looks at the frames only, never at what the injector says it did."""
+
+    def __init__(self):
+        self.altered = 0
+
+    def __call__(self, before: list, after: list) -> list:
+        a = Counter((m.arbitration_id, bytes(m.data)) for m in before)
+        b = Counter((m.arbitration_id, bytes(m.data)) for m in after)
+        self.altered += max(sum((a - b).values()), sum((b - a).values()))
+        return after
+
+
+def _firsts(host: HostTick, onset: int, first: dict) -> dict:
+    """Add to ``first`` the ticks after ``onset`` at which the host first entered each mode
+    and first reported phases open that its scenario does not open (from its event log)."""
+    for t, text in host.events:
+        if t < onset:
+            continue
+        if "→" in text:
+            mode = text.split("→")[1].split(":")[0].strip()
+            first.setdefault(mode, t - onset)
+        elif PHASES_REPORTED in text:
+            first.setdefault("phases reported", t - onset)
+    return first
 
 
 # ----------------------------------------------------------------------------------------------
@@ -156,21 +230,33 @@ Wire = Callable[[list, int, int], list]   # (frames to the host, tick, onset) �
 def lockstep(session: Session, log: Path, *, wire: Wire | None = None,
              at_onset: Callable[[Emulator, int], None] | None = None,
              onset_s: float = ONSET_S, max_ticks: int = 20_000) -> tuple[HostTick, dict]:
-    """Run one case; returns the host and what was observed after the onset."""
-    host = HostTick(session.settings, session.plant, session.cycle, session.scenario, inject=True)
+    """Run one case; returns the host and what was observed after the onset: ``first`` (sign →
+    ticks after the onset it first showed), ``injected`` (frames altered on the way, plus
+    DRIVE_FB frames reporting open phases), ``leave_run``, ``estop``, ``lost``."""
+    host = HostTick(session.settings, session.plant, session.cycle, session.scenario, inject=True,
+                    duration=session.options.get("duration"))
     emu = fresh_emulator(session)
     recorder = FrameRecorder(log)
     dt = session.settings.dt
+    witness = Witness()
+    process = emu.faults.process
+    emu.faults.process = lambda frames, tick: witness(frames, process(frames, tick))
+    drive_fb = host.drivers.codec.by_id[DRIVE_FB]
     onset = None
-    seen: dict = {"detect": None, "leave_run": None, "estop": False, "rx": 0, "tx": 0,
-                  "emulator": emu}
-    rejected_before = 0
+    seen: dict = {"first": {}, "leave_run": None, "estop": False, "rx": 0, "tx": 0,
+                  "reporting": 0, "emulator": emu}
+    counts = host.drivers.receiver.counts
+    before: dict = {}
+    max_age = 0
     to_host: list = []
     done_at = None
     for k in range(max_ticks):
         for m in to_host:
             m.timestamp = k * dt
             recorder.write(m, is_rx=True)
+            if m.arbitration_id == DRIVE_FB and len(m.data) == drive_fb.spec.dlc \
+                    and drive_fb.decode(bytes(m.data))["OpenPhaseMask"]:
+                seen["reporting"] += 1
         seen["rx"] += len(to_host)
         out = host.step(k, to_host)
         for m in out.frames:
@@ -181,69 +267,69 @@ def lockstep(session: Session, log: Path, *, wire: Wire | None = None,
             onset = host.k_run + round(onset_s / dt)
             seen["onset"] = onset
         if onset is not None and k >= onset:
-            _observe(host, k, onset, seen, rejected_before)
+            first = seen["first"]
+            for verdict, n in counts.items():
+                if n > before.get(verdict, 0):
+                    first.setdefault(verdict.name, k - onset)
+            fb = host.drivers.feedback(k)
+            age = min(max(data_age(fb.drive, k), data_age(fb.load, k)), 100)
+            for a in range(max_age + 1, age + 1):
+                first[f"age {a}"] = k - onset
+            max_age = max(max_age, age)
+            if seen["leave_run"] is None and host.mode != Mode.RUN:
+                seen["leave_run"] = k - onset
             if any(m.arbitration_id == ESTOP_ID for m in out.frames):
                 seen["estop"] = True
-        elif onset is not None:
-            rejected_before = sum(_rejected(host).values())
+        before = dict(counts)
         if onset is not None and k == onset and at_onset is not None:
             at_onset(emu, k)
         answers = []
         for m in out.frames:
             answers += emu.handle(m, k)
         answers += emu.release(k)
-        to_host = wire(answers, k, onset) if (wire is not None and onset is not None) else answers
+        if wire is not None and onset is not None:
+            to_host = witness(answers, wire(list(answers), k, onset))
+        else:
+            to_host = answers
         if host.done:
             done_at = k if done_at is None else done_at
             if k - done_at >= 5:
                 break
     recorder.close()
     seen["lost"] = _log_lost(log, seen["rx"], seen["tx"])
+    seen["injected"] = witness.altered + seen["reporting"]
+    _firsts(host, seen.get("onset", 0), seen["first"])
     return host, seen
 
 
-_HEALTHY = {"INIT", "READY", "RUNNING", None}
+def _reaction(host: HostTick, onset: int) -> str:
+    after = [text for t, text in host.events if t >= onset and "→" in text]
+    if not after:
+        return "none"
+    if after[0].startswith("RUN → STOPPING: cycle complete"):
+        n = sum(rejected(host).values())
+        return (f"none: {n} frame(s) rejected, run goes on" if n else "none, run goes on") + \
+            ("; reported" if host.failed else "")
+    path = [after[0].split(":")[0]] + [t.split(":")[0].split("→")[1].strip() for t in after[1:]]
+    return " → ".join(path) + f": {host.reason}"
 
 
-def _observe(host: HostTick, k: int, onset: int, seen: dict, rejected_before: int) -> None:
-    if seen["leave_run"] is None and host.mode != Mode.RUN:
-        seen["leave_run"] = k - onset
-    if seen["detect"] is not None:
-        return
-    fb = host.drivers.feedback(k)
-    signs = (sum(_rejected(host).values()) > rejected_before,
-             _data_age(fb.drive, k) > 0 or _data_age(fb.load, k) > 0,
-             fb.drive.state not in _HEALTHY or fb.load.state not in _HEALTHY,
-             bool(fb.drive.open_phase_mask), host.supervisor.tl_excess > 0,
-             host.mode != Mode.RUN)
-    if any(signs):
-        seen["detect"] = k - onset
-
-
-def _row(fault: str, expect: str, host: HostTick, seen: dict, within: int | None = None,
-         note: str = "") -> Row:
+def _row(case: "Case", host: HostTick, seen: dict) -> Row:
     onset = seen.get("onset", 0)
-    after = [(t, text) for t, text in host.events if t >= onset and "→" in text]
-    reaction = "none"
-    if after:
-        first = after[0][1]
-        if "cycle complete" in first:
-            n = sum(_rejected(host).values())
-            reaction = f"none: {n} frame(s) rejected, run goes on" if n else "none, run goes on"
-        else:
-            path = [after[0][1].split(":")[0]] + [t.split(":")[0].split("→")[1].strip()
-                                                  for _, t in after[1:]]
-            reaction = " → ".join(path) + f": {host.reason}"
-    if seen["estop"]:
-        reaction += " (ESTOP)"
-    return Row(fault, expect, seen["detect"], reaction, host.mode.name, host.failed, host.reason,
-               seen["lost"], _rejected(host), seen["estop"], seen["leave_run"], within, note)
+    reaction = _reaction(host, onset) + (" (ESTOP)" if seen["estop"] else "")
+    return Row(case.fault, case.expect, case.sign, seen["first"].get(case.sign.what),
+               seen["injected"], reaction, host.mode.name, host.failed, host.reason,
+               seen["lost"], rejected(host), seen["estop"], seen["leave_run"], case.within)
 
 
 # --- wires ---------------------------------------------------------------------------------
-def drop(ids, n: int) -> Wire:
-    """The first ``n`` frames of ``ids`` from the onset on never reach the host."""
-    state = {"dropped": 0}
+def _ids(names) -> frozenset[int]:
+    return frozenset(PROTOCOL.frame(n).frame_id for n in names)
+
+
+def drop(names, n: int) -> Wire:
+    """The first ``n`` frames of each of ``names`` from the onset on never reach the host."""
+    ids, state = _ids(names), {"dropped": 0}
 
     def wire(frames, k, onset):
         if k < onset:
@@ -258,8 +344,10 @@ def drop(ids, n: int) -> Wire:
     return wire
 
 
-def duplicate(ids, ticks: int) -> Wire:
-    """Every frame of ``ids`` arrives twice for ``ticks`` ticks (a gateway echoing frames)."""
+def duplicate(names, ticks: int) -> Wire:
+    """Every frame of ``names`` arrives twice for ``ticks`` ticks (a gateway echoing frames)."""
+    ids = _ids(names)
+
     def wire(frames, k, onset):
         if not onset <= k < onset + ticks:
             return frames
@@ -273,9 +361,9 @@ def duplicate(ids, ticks: int) -> Wire:
     return wire
 
 
-def reorder(ids) -> Wire:
-    """The frames of ``ids`` of the onset tick are held one tick and arrive after the next ones."""
-    held: list = []
+def reorder(names) -> Wire:
+    """The frames of ``names`` of the onset tick are held one tick and arrive after the next ones."""
+    ids, held = _ids(names), []
 
     def wire(frames, k, onset):
         if k == onset:
@@ -289,8 +377,8 @@ def reorder(ids) -> Wire:
     return wire
 
 
-def rewrite(frame_id: int, start_after: int = 0, **changes) -> Wire:
-    codec = HostDrivers().codec
+def rewrite(name: str, start_after: int = 0, **changes) -> Wire:
+    codec, frame_id = HostDrivers().codec, PROTOCOL.frame(name).frame_id
 
     def wire(frames, k, onset):
         if k < onset + start_after:
@@ -300,10 +388,10 @@ def rewrite(frame_id: int, start_after: int = 0, **changes) -> Wire:
     return wire
 
 
-def runaway(frame_id: int, signal: str, per_tick: float) -> Wire:
-    """``signal`` of ``frame_id`` reported ``per_tick`` higher each tick from the onset on: a
+def runaway(name: str, signal: str, per_tick: float) -> Wire:
+    """``signal`` of ``name`` reported ``per_tick`` higher each tick from the onset on: a
     reading that runs away at a rate the bench could really reach."""
-    codec = HostDrivers().codec
+    codec, frame_id = HostDrivers().codec, PROTOCOL.frame(name).frame_id
 
     def wire(frames, k, onset):
         if k < onset:
@@ -319,75 +407,133 @@ def arm(kind: str, target: str, param: int = 1, duration: int = 0):
     return lambda emu, k: emu.faults.arm(kind, target, param, duration, k)
 
 
-# timeout of the design (DESIGN.md, profiles/host.yaml supervisor.link_timeout_ticks): a
-# controller is lost when its last good frame is older than this; +1 tick of loop delay (the
-# answer to tick k's command arrives at k+1), +1 for the tick the age first exceeds it
+def stranger(frame: Callable[[Harness], can.Message]):
+    """Another node on the bus sends the emulator a BENCH_CTRL (built by its own harness)."""
+    return lambda emu, k: emu.handle(frame(Harness()), k)
+
+
+# timeout of the design (docs/design/reception.md, profiles/host.yaml
+# supervisor.link_timeout_ticks): a controller is lost when its last good frame is older than
+# this; +1 tick of loop delay (the answer to tick k's command arrives at k+1), +1 for the tick
+# the age first exceeds it
 TIMEOUT = 3
 LOST_WITHIN = 1 + TIMEOUT + 1
+# the host's first sight of a fault done at the onset: the bench's answer to the onset's
+# command, one tick later (the loop delay)
+FIRST = 1
+# the bench's own state changed at the onset (an open phase): the answer to the onset's command
+# still reports the state reached under the previous one; the next answer, a tick later, shows it
+BENCH_STATE = FIRST + 1
+# a controller whose frames stop reaching the host from FIRST on is lost when its last good
+# frame (the one delivered at the onset) is older than TIMEOUT
+LOST_AT = TIMEOUT + 1
 
 
-def lockstep_cases() -> list[tuple[str, str, dict, int | None]]:
-    """(fault, expected outcome, lockstep kwargs, bound on ticks to leave RUN)."""
-    both = (DRIVE_FB, LOAD_FB)
+@dataclass(frozen=True)
+class Case:
+    """One lockstep case: the fault (``wire`` and/or ``at_onset``), the outcome and sign the
+    rules give, and their bound on the ticks to leave RUN."""
+
+    fault: str
+    expect: str
+    sign: Sign
+    wire: Wire | None = None
+    at_onset: Callable | None = None
+    within: int | None = None
+
+
+def lockstep_cases() -> list[Case]:
+    """The lockstep cases, each with fresh wire state."""
+    both = ("DRIVE_FB", "LOAD_FB")
     cases = [
-        # one frame lost: the next one's counter skips and it is dropped too (2 ticks without a
-        # good frame ≤ 3) → nothing trips
-        ("one DRIVE_FB dropped", "recovered", dict(wire=drop({DRIVE_FB}, 1)), None),
-        ("burst of 2 DRIVE_FB dropped", "recovered", dict(wire=drop({DRIVE_FB}, 2)), None),
+        # one frame lost: the next one's counter skips one value and it is dropped too (2
+        # ticks without a good frame ≤ 3) → nothing trips
+        Case("one DRIVE_FB dropped", "recovered", Sign("SKIPPED_COUNTER", FIRST + 1),
+             wire=drop({"DRIVE_FB"}, 1)),
+        Case("burst of 2 DRIVE_FB dropped", "recovered", Sign("SKIPPED_COUNTER", FIRST + 2),
+             wire=drop({"DRIVE_FB"}, 2)),
         # 3 dropped + the skipped-counter one = 4 ticks without a good frame > 3 → lost
-        ("burst of 3 DRIVE_FB dropped", "FAULT", dict(wire=drop({DRIVE_FB}, 3)), LOST_WITHIN + 1),
-        ("burst of 10 DRIVE_FB dropped", "FAULT", dict(wire=drop({DRIVE_FB}, 10)), LOST_WITHIN + 1),
-        ("burst of 3 LOAD_FB dropped", "SAFE (trip)", dict(wire=drop({LOAD_FB}, 3)), LOST_WITHIN + 1),
+        Case("burst of 3 DRIVE_FB dropped", "FAULT", Sign("SKIPPED_COUNTER", FIRST + 3),
+             wire=drop({"DRIVE_FB"}, 3), within=LOST_WITHIN + 1),
+        Case("burst of 10 DRIVE_FB dropped", "FAULT", Sign("FAULT", LOST_AT),
+             wire=drop({"DRIVE_FB"}, 10), within=LOST_WITHIN + 1),
+        Case("burst of 3 LOAD_FB dropped", "SAFE (trip)", Sign("SKIPPED_COUNTER", FIRST + 3),
+             wire=drop({"LOAD_FB"}, 3), within=LOST_WITHIN + 1),
     ]
     for d in range(1, 6):  # a steadily delayed stream is as stale as its delay
-        cases.append((f"feedback delayed {d} tick(s), 200 ticks", "recovered" if d <= TIMEOUT
-                      else "FAULT", dict(at_onset=arm("delay", "both", d, 200)),
-                      None if d <= TIMEOUT else LOST_WITHIN + 1))
+        lost = d > TIMEOUT
+        cases.append(Case(f"feedback delayed {d} tick(s), 200 ticks", "FAULT" if lost else "recovered",
+                          Sign("FAULT", LOST_AT) if lost else Sign(f"age {d}", d),
+                          at_onset=arm("delay", "both", d, 200),
+                          within=LOST_WITHIN + 1 if lost else None))
     cases += [
-        ("every feedback frame duplicated, 100 ticks", "recovered", dict(wire=duplicate(both, 100)), None),
-        ("feedback of one tick reordered behind the next", "recovered", dict(wire=reorder(both)), None),
-        ("one DRIVE_FB with a bad CRC", "recovered",
-         dict(at_onset=arm("corrupt_crc", "drive", 1, 1)), None),
-        ("bad CRC on every DRIVE_FB", "FAULT", dict(at_onset=arm("corrupt_crc", "drive")), LOST_WITHIN),
-        ("drive counter frozen (REPEAT_COUNTER, every frame)", "FAULT",
-         dict(at_onset=arm("repeat_counter", "drive")), LOST_WITHIN),
-        ("load frames frozen (STALE, every frame)", "SAFE (trip)",
-         dict(at_onset=arm("stale", "load")), LOST_WITHIN),
-        ("drive restart: counter back to 0", "recovered",
-         dict(at_onset=lambda emu, k: emu.faults.restart("DRIVE")), None),
-        ("drive restart: 10 ticks silent, counter from 0", "FAULT",
-         dict(at_onset=lambda emu, k: (emu.faults.arm("silent", "drive", 0, 10, k),
-                                       emu.faults.restart("DRIVE"))), LOST_WITHIN),
-        ("drive reports an open phase (no FTC)", "recovered",
-         dict(at_onset=lambda emu, k: setattr(emu, "open_mask", 0b00001)), None),
-        ("drive reports FAULT state", "FAULT", dict(wire=rewrite(DRIVE_FB, State=3)), 2),
-        ("load reports FAULT state", "SAFE (trip)", dict(wire=rewrite(LOAD_FB, State=3)), 2),
+        Case("every feedback frame duplicated, 100 ticks", "recovered",
+             Sign("REPEATED_COUNTER", FIRST), wire=duplicate(both, 100)),
+        # the onset's answers arrive a tick late, after the next ones: those skip a counter
+        # value, and the late ones come after them
+        Case("feedback of one tick reordered behind the next", "recovered",
+             Sign("SKIPPED_COUNTER", FIRST + 1), wire=reorder(both)),
+        Case("one DRIVE_FB with a bad CRC", "recovered", Sign("BAD_CRC", FIRST),
+             at_onset=arm("corrupt_crc", "drive", 1, 1)),
+        Case("bad CRC on every DRIVE_FB", "FAULT", Sign("BAD_CRC", FIRST),
+             at_onset=arm("corrupt_crc", "drive"), within=LOST_WITHIN),
+        Case("drive counter frozen (REPEAT_COUNTER, every frame)", "FAULT",
+             Sign("REPEATED_COUNTER", FIRST), at_onset=arm("repeat_counter", "drive"),
+             within=LOST_WITHIN),
+        # a frame sent again byte for byte repeats its counter (drivers/faults.py: STALE)
+        Case("load frames frozen (STALE, every frame)", "SAFE (trip)",
+             Sign("REPEATED_COUNTER", FIRST), at_onset=arm("stale", "load"), within=LOST_WITHIN),
+        # the counter back to 0 is out of sequence once; the stream is in sequence from the next
+        Case("drive restart: counter back to 0", "recovered", Sign("SKIPPED_COUNTER", FIRST),
+             at_onset=lambda emu, k: emu.faults.restart("DRIVE")),
+        Case("drive restart: 10 ticks silent, counter from 0", "FAULT", Sign("FAULT", LOST_AT),
+             at_onset=lambda emu, k: (emu.faults.arm("silent", "drive", 0, 10, k),
+                                      emu.faults.restart("DRIVE")), within=LOST_WITHIN),
+        # a phase of the bench opens that the scenario (none) never opens: the drive keeps
+        # running, the host says so in its log and its final status
+        Case("drive reports an open phase (no FTC)", "reported",
+             Sign("phases reported", BENCH_STATE),
+             at_onset=lambda emu, k: setattr(emu, "open_mask", 0b00001)),
+        # another node on the bus opens two phases through the emulator's BENCH_CTRL (within
+        # what a scenario may ask, so the emulator obeys): the host sees it the same way
+        Case("another node's BENCH_CTRL opens phases 4+5", "reported",
+             Sign("phases reported", BENCH_STATE),
+             at_onset=stranger(lambda h: h.phase_mask(0b11000))),
+        Case("drive reports FAULT state", "FAULT", Sign("FAULT", FIRST),
+             wire=rewrite("DRIVE_FB", State=3), within=2),
+        Case("load reports FAULT state", "SAFE (trip)", Sign("STOPPING", FIRST),
+             wire=rewrite("LOAD_FB", State=3), within=2),
         # a reading the shaft cannot follow (the fastest it can change is ~9.5 rpm a tick:
         # hil.host.config.bench_plausibility) is dropped as implausible, so the drive is lost
-        ("shaft speed reading jumps 400 → 1100 rpm", "FAULT",
-         dict(wire=rewrite(DRIVE_FB, ShaftSpeed=1100.0)), LOST_WITHIN),
+        Case("shaft speed reading jumps 400 → 1100 rpm", "FAULT",
+             Sign("IMPLAUSIBLE_VALUE", FIRST), wire=rewrite("DRIVE_FB", ShaftSpeed=1100.0),
+             within=LOST_WITHIN),
         # one it can: from the 350-400 rpm of the onset (the speed loop still settling) at
-        # 8 rpm a tick, past 1050 rpm within 88 ticks, and the FAULT the tick after
-        ("over-speed: reading runs away at 8 rpm/tick (past 1050 rpm)", "FAULT",
-         dict(wire=runaway(DRIVE_FB, "ShaftSpeed", 8.0)), math.ceil((1050 - 350) / 8) + 1),
+        # 8 rpm a tick, past 1050 rpm after 82-88 ticks, and the FAULT at that tick
+        Case("over-speed: reading runs away at 8 rpm/tick (past 1050 rpm)", "FAULT",
+             Sign("FAULT", (math.ceil((1050 - 400) / 8), math.ceil((1050 - 350) / 8) + 1)),
+             wire=runaway("DRIVE_FB", "ShaftSpeed", 8.0), within=math.ceil((1050 - 350) / 8) + 1),
         # the motor torque at the DBC's limit makes eq. 39 ask for a TL beyond the DC machine's
-        # rating: a trip after tl_excess_s = 0.05 s = 50 ticks (profiles/host.yaml)
-        ("TL request above the bench rating", "SAFE (trip)",
-         dict(wire=rewrite(DRIVE_FB, MotorTorque=30.0)), 1 + 50 + 2),
-        ("emulator stops answering (SILENT both)", "FAULT",
-         dict(at_onset=arm("silent", "both")), LOST_WITHIN),
+        # rating from the first rewritten frame on: a trip once it has lasted more than
+        # tl_excess_ticks = 50 ticks (profiles/host.yaml)
+        Case("TL request above the bench rating", "SAFE (trip)", Sign("STOPPING", FIRST + 50),
+             wire=rewrite("DRIVE_FB", MotorTorque=30.0), within=1 + 50 + 2),
+        Case("emulator stops answering (SILENT both)", "FAULT", Sign("FAULT", LOST_AT),
+             at_onset=arm("silent", "both"), within=LOST_WITHIN),
     ]
     return cases
 
 
-def run_lockstep(tmp: Path, only: str | None = None) -> list[Row]:
+def run_lockstep(tmp: Path, want: Callable[[str], bool] = lambda name: True,
+                 inject: bool = True) -> list[Row]:
     session = short_session(CYCLE_S, tmp)
     rows = []
-    for i, (fault, expect, kw, within) in enumerate(lockstep_cases()):
-        if only and only not in fault:
+    for i, case in enumerate(lockstep_cases()):
+        if not want(case.fault):
             continue
-        host, seen = lockstep(session, tmp / f"lockstep{i}.blf", **kw)
-        rows.append(_row(fault, expect, host, seen, within))
+        fault = dict(wire=case.wire, at_onset=case.at_onset) if inject else {}
+        host, seen = lockstep(session, tmp / f"lockstep{i}.blf", **fault)
+        rows.append(_row(case, host, seen))
     return rows
 
 
@@ -400,16 +546,21 @@ class FailingBus(can.BusABC):
     def __init__(self, inner: can.BusABC, fail_at: int):
         super().__init__(channel="failing")
         self.inner, self.fail_at, self.sends = inner, fail_at, 0
+        self.failures = 0          # sends and receives refused
+
+    def _down(self) -> None:
+        self.failures += 1
+        raise can.CanOperationError("Network is down [Error Code 100]")
 
     def send(self, msg, timeout=None):
         self.sends += 1
         if self.sends > self.fail_at:
-            raise can.CanOperationError("Network is down [Error Code 100]")
+            self._down()
         self.inner.send(msg, timeout)
 
     def _recv_internal(self, timeout):
         if self.sends > self.fail_at:
-            raise can.CanOperationError("Network is down [Error Code 100]")
+            self._down()
         return self.inner._recv_internal(timeout)
 
     def shutdown(self):
@@ -433,12 +584,12 @@ class FullDisk:
 
 
 def realtime_run(session: Session, out: Path, channel: str, *, peer_hook=None, bus_wrap=None):
-    """One real-time run; ``peer_hook(n, emu)`` runs after the emulator's poll each tick and
-    returns False to stop the emulator answering (killed)."""
+    """One real-time run; ``peer_hook(n, onset, emu, host)`` runs after the emulator's poll
+    each tick and returns False to stop the emulator answering (killed)."""
     out.mkdir(parents=True, exist_ok=True)
     host = HostTick(session.settings, session.plant, session.cycle, session.scenario, inject=False)
     emu = fresh_emulator(session, accept_bench_ctrl=False)
-    state = {"alive": True, "onset": None}
+    state = {"alive": True, "onset": None, "unanswered": 0}
 
     with open_bus(f"virtual:{channel}") as bench_bus, \
             open_bus(f"virtual:{channel}", host_receive_ids(HostDrivers())) as host_bus:
@@ -447,6 +598,8 @@ def realtime_run(session: Session, out: Path, channel: str, *, peer_hook=None, b
         def peer(n):
             if state["alive"]:
                 poll(emu, bench_bus, n)
+            else:
+                state["unanswered"] += 1
             emu.watchdog(n, WATCHDOG_TICKS)
             if state["onset"] is None and host.k_run is not None:
                 state["onset"] = host.k_run + round(RT_ONSET_S / session.settings.dt)
@@ -466,7 +619,8 @@ def realtime_run(session: Session, out: Path, channel: str, *, peer_hook=None, b
     return host, result, emu, state
 
 
-def _rt_row(fault, expect, host, result, out: Path, state, within=None, note="") -> Row:
+def _rt_row(fault, expect, sign: Sign, injected: int, host, result, out: Path, state,
+            within=None, note="") -> Row:
     onset = state["onset"] or 0
     frames = list(can.LogReader(str(out / "frames.blf")))
     rx = sum(1 for m in frames if m.is_rx)
@@ -482,47 +636,63 @@ def _rt_row(fault, expect, host, result, out: Path, state, within=None, note="")
     estop = any(m.arbitration_id == ESTOP_ID for m in frames if not m.is_rx)
     if estop:
         reaction += " (ESTOP)"
-    seen_at = next((t - onset for t, text in host.events if t >= onset), None)
     reason = host.reason.replace(f"{out}/", "")        # the table names no temporary folder
-    return Row(fault, expect, seen_at, f"{reaction}: {reason}", host.mode.name, host.failed,
-               host.reason, lost, _rejected(host), estop, leave, within, note)
+    detected = _firsts(host, onset, {}).get(sign.what)
+    return Row(fault, expect, sign, detected, injected, f"{reaction}: {reason}", host.mode.name,
+               host.failed, host.reason, lost, rejected(host), estop, leave, within, note)
 
 
-def run_realtime(tmp: Path, only: str | None = None) -> list[Row]:
+REALTIME_CASES = ("SIGINT to the host", "SIGTERM to the host", "SIGINT twice to the host",
+                  "emulator killed (stops answering)", "interface down (send and receive fail)",
+                  "disk full under the recording (ENOSPC)",
+                  "host killed (emulator alone, command watchdog)")
+
+
+def run_realtime(tmp: Path, want: Callable[[str], bool] = lambda name: True,
+                 inject: bool = True) -> list[Row]:
+    """The process-level cases; ``inject=False`` runs each without its fault (the self-check)."""
     session = short_session(RT_CYCLE_S, tmp)
     rows = []
-
-    def want(name):
-        return not only or only in name
+    # a stop request is acted on at the tick it is seen: STOPPING within 2 ticks of the signal
+    stop_sign = Sign("STOPPING", (0, 2))
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         name = f"{sig.name} to the host"
         if not want(name):
             continue
-        def hook(n, onset, emu, host, sig=sig):
-            if n == onset:
+        sent = []
+
+        def hook(n, onset, emu, host, sig=sig, sent=sent):
+            if n == onset and inject:
+                sent.append(sig)
                 os.kill(os.getpid(), sig)
         out = tmp / f"rt-{sig.name}"
         host, result, emu, state = realtime_run(session, out, f"fm-{sig.name}", peer_hook=hook)
-        rows.append(_rt_row(name, "SAFE (stop)", host, result, out, state, within=2))
+        rows.append(_rt_row(name, "SAFE (stop)", stop_sign, len(sent), host, result, out, state,
+                            within=2))
 
     name = "SIGINT twice to the host"
     if want(name):
+        sent = []
+
         def hook(n, onset, emu, host):
-            if n in (onset, onset + 5):
+            if n in (onset, onset + 5) and inject:
+                sent.append(n)
                 os.kill(os.getpid(), signal.SIGINT)
         out = tmp / "rt-sigint2"
         host, result, emu, state = realtime_run(session, out, "fm-sigint2", peer_hook=hook)
-        rows.append(_rt_row(name, "SAFE (stop)", host, result, out, state, within=2,
-                            note="second signal: no ramp"))
+        rows.append(_rt_row(name, "SAFE (stop)", stop_sign, len(sent), host, result, out, state,
+                            within=2, note="second signal: no ramp"))
 
     name = "emulator killed (stops answering)"
     if want(name):
         def hook(n, onset, emu, host):
-            return n < onset
+            return n < onset or not inject
         out = tmp / "rt-emukill"
         host, result, emu, state = realtime_run(session, out, "fm-emukill", peer_hook=hook)
-        rows.append(_rt_row(name, "FAULT", host, result, out, state, within=LOST_WITHIN + 1))
+        rows.append(_rt_row(name, "FAULT", Sign("FAULT", (0, LOST_WITHIN + 1)),
+                            state["unanswered"], host, result, out, state,
+                            within=LOST_WITHIN + 1))
 
     name = "interface down (send and receive fail)"
     if want(name):
@@ -533,12 +703,13 @@ def run_realtime(tmp: Path, only: str | None = None) -> list[Row]:
             return box["bus"]
 
         def hook(n, onset, emu, host):
-            if n == onset:
+            if n == onset and inject:
                 box["bus"].fail_at = box["bus"].sends
         out = tmp / "rt-ifdown"
         host, result, emu, state = realtime_run(session, out, "fm-ifdown", peer_hook=hook,
                                                 bus_wrap=wrap)
-        row = _rt_row(name, "FAULT", host, result, out, state, within=4)
+        row = _rt_row(name, "FAULT", Sign("FAULT", (0, 4)), box["bus"].failures, host, result,
+                      out, state, within=4)
         row.note = (f"bench watchdog {'tripped' if emu.latched else 'not tripped'}"
                     f" ({emu.counts.watchdog_trips})")
         rows.append(row)
@@ -546,16 +717,17 @@ def run_realtime(tmp: Path, only: str | None = None) -> list[Row]:
     name = "disk full under the recording (ENOSPC)"
     if want(name):
         import hil.host.runtime as runtime_module
-        disk = {"full": False}
+        disk = {"full": False, "refused": 0}
 
         class FullDiskRecorder(FrameRecorder):
             def write(self, msg, is_rx):
                 if disk["full"]:
+                    disk["refused"] += 1
                     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.path))
                 super().write(msg, is_rx)
 
         def hook(n, onset, emu, host):
-            if n == onset:
+            if n == onset and inject:
                 disk["full"] = True
         out = tmp / "rt-diskfull"
         runtime_module.FrameRecorder = FullDiskRecorder
@@ -563,30 +735,38 @@ def run_realtime(tmp: Path, only: str | None = None) -> list[Row]:
             host, result, emu, state = realtime_run(session, out, "fm-diskfull", peer_hook=hook)
         finally:
             runtime_module.FrameRecorder = FrameRecorder
-        row = _rt_row(name, "SAFE (trip)", host, result, out, state, within=None,
+        # the recording fails at the first write after the disk filled: the frames of that tick
+        row = _rt_row(name, "SAFE (trip)", Sign("STOPPING", (0, 2)), disk["refused"], host,
+                      result, out, state, within=None,
                       note="nothing can be recorded after the disk filled")
         row.expect_lost_ok = True
         rows.append(row)
 
     name = "host killed (emulator alone, command watchdog)"
     if want(name):
-        rows.append(host_killed(session))
+        rows.append(host_killed(session, inject))
     return rows
 
 
-def host_killed(session: Session) -> Row:
+def host_killed(session: Session, inject: bool = True) -> Row:
     """The emulator's own command timeout: commands stop, the emulator must latch zero torque
     and disabled gates after ``WATCHDOG_TICKS`` and say FAULT to whoever asks next."""
-    dt = session.settings.dt
     emu = fresh_emulator(session, accept_bench_ctrl=False)
     drivers = HostDrivers()
     from hil.units import rpm_to_rad_s
     last = 600
+
+    def command(k):
+        return drivers.command(k, rpm_to_rad_s(min(k, 400)), 0.2, True, True, False)
     for k in range(last):
-        emu.handle(drivers.command(k, rpm_to_rad_s(min(k, 400)), 0.2, True, True, False), k)
+        emu.handle(command(k), k)
         emu.watchdog(k, WATCHDOG_TICKS)
-    detect = None
+    detect, withheld = None, 0
     for k in range(last, last + 200):
+        if inject:
+            withheld += 1
+        else:
+            emu.handle(command(k), k)
         emu.watchdog(k, WATCHDOG_TICKS)
         if emu.latched and detect is None:
             detect = k - (last - 1)
@@ -598,43 +778,77 @@ def host_killed(session: Session) -> Row:
         reply.receive(m, 0)
     state = reply.feedback(0).drive.state
     safe = emu.latched == "WATCHDOG" and fb.drive.torque == 0.0 and fb.load.load_torque == 0.0
-    return Row("host killed (emulator alone, command watchdog)", "FAULT", detect,
+    # latched when the last command is more than WATCHDOG_TICKS old
+    return Row("host killed (emulator alone, command watchdog)", "FAULT",
+               Sign("bench watchdog", WATCHDOG_TICKS + 1), detect, withheld,
                f"emulator latches torque off, gates disabled; reports {state}",
                "FAULT" if safe and state == "FAULT" else "RUN", True,
                f"no HOST_CMD for {detect} ticks", 0, {}, False, detect, WATCHDOG_TICKS + 1)
 
 
-def run_all(tmp: Path, fast: bool = False, only: str | None = None) -> list[Row]:
-    rows = run_lockstep(tmp, only)
+def case_names() -> list[str]:
+    return [c.fault for c in lockstep_cases()] + list(REALTIME_CASES)
+
+
+def run_all(tmp: Path, fast: bool = False, only: str | None = None,
+            inject: bool = True) -> list[Row]:
+    """Every case (``fast``: lockstep only) whose name contains ``only``; ``inject=False``
+    runs each without its fault, where every row must fail.
+
+    :raises ConfigError: ``only`` selects no case
+    """
+    names = [c.fault for c in lockstep_cases()] + ([] if fast else list(REALTIME_CASES))
+    if only is not None and not any(only in n for n in names):
+        raise ConfigError("--only", None, f"{only!r} is in the name of no case"
+                                          f"{' of --fast' if fast else ''}")
+
+    def want(name):
+        return only is None or only in name
+
+    rows = run_lockstep(tmp, want, inject)
     if not fast:
-        rows += run_realtime(tmp, only)
+        rows += run_realtime(tmp, want, inject)
     return rows
 
 
 def table(rows: list[Row]) -> str:
-    lines = ["| fault | detection (ticks) | reaction | final state | frames lost from log | as designed |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| fault | frames altered | detection (ticks after onset) | reaction | final state "
+             "| frames lost from log | as designed |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        det = "–" if r.detection is None else str(r.detection)
+        det = "–" if r.detected is None else str(r.detected)
         final = r.final + (" (failed)" if r.failed and r.final == "SAFE" else "")
-        lines.append(f"| {r.fault} | {det} | {r.reaction} | {final} | {r.lost} | "
-                     f"{'yes' if r.ok else 'NO'} ({r.expect}) |")
+        verdict = "yes" if r.ok else "NO: " + "; ".join(r.problems)
+        lines.append(f"| {r.fault} | {r.injected} | {r.sign.what}: {det} | {r.reaction} | "
+                     f"{final} | {r.lost} | {verdict} ({r.expect}) |")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+    ap = argparse.ArgumentParser(prog="python -m hil.lab.fault_matrix",
+                                 description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fast", action="store_true", help="lockstep cases only")
     ap.add_argument("--only", default=None, help="cases whose name contains this text")
+    ap.add_argument("--no-inject", action="store_true",
+                    help="run each case without its fault: the self-check, every row must fail")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="fault-matrix-") as tmp:
-        rows = run_all(Path(tmp), args.fast, args.only)
+    try:
+        with tempfile.TemporaryDirectory(prefix="fault-matrix-") as tmp:
+            rows = run_all(Path(tmp), args.fast, args.only, inject=not args.no_inject)
+    except HilError as exc:
+        print(f"fault_matrix: {exc}", file=sys.stderr)
+        return 2
     print(table(rows))
     bad = [r.fault for r in rows if not r.ok]
-    print(f"\n{len(rows)} cases in {time.perf_counter() - t0:.1f} s; "
-          f"{'all as designed' if not bad else 'NOT as designed: ' + ', '.join(bad)}")
+    took = f"{len(rows)} cases in {time.perf_counter() - t0:.1f} s"
+    if args.no_inject:
+        passed = [r.fault for r in rows if r.ok]
+        print(f"\n{took} without their faults; "
+              f"{'every row failed' if not passed else 'PASSED without a fault: ' + ', '.join(passed)}")
+        return 1 if passed else 0
+    print(f"\n{took}; {'all as designed' if not bad else 'NOT as designed: ' + ', '.join(bad)}")
     return 1 if bad else 0
 
 

@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Soak: the host tick and the bench emulator in lockstep SIL (mechanical bench model) for a
 long run — by default 3.6 million ticks, one hour at 1 kHz of the Danish-seine cycle's first
 hour — with memory, tick drift and counter wrap-around checked as it goes.
@@ -11,8 +10,8 @@ linearly). Checked every tick: the HOST_CMD Tick the emulator decodes is the hos
 counter), and at sampled ticks the feedback answers the previous tick's command, recovered
 from its 8-bit TickEcho across wraps. At the end: the bench model stepped once per command.
 
-    .venv/bin/python tools/soak.py                       # 3.6 M ticks (~20 min here)
-    .venv/bin/python tools/soak.py --ticks 200000 --start-tick 60000
+    .venv/bin/python -m hil.lab.soak                       # 3.6 M ticks (~20 min here)
+    .venv/bin/python -m hil.lab.soak --ticks 200000 --start-tick 60000
 """
 
 from __future__ import annotations
@@ -23,15 +22,10 @@ import os
 import sys
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from hil.bench.emulator import Emulator  # noqa: E402
-from hil.host.tick import HostTick  # noqa: E402
-from hil.session import open_session  # noqa: E402
+from hil.bench.emulator import Emulator
+from hil.host.tick import HostTick
+from hil.session import open_session
 
 _PAGE = os.sysconf("SC_PAGE_SIZE")
 

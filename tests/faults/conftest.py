@@ -1,6 +1,7 @@
 """Fault tests: the fault matrix, the babbling node, fuzzing, numeric guards, soak, recording
-integrity, access. The matrix and babbler live in tools/ (scripts that print their tables);
-the tests import them from there."""
+integrity, access. The matrix and the soak are modules of the lab (hil.lab.fault_matrix,
+hil.lab.soak), imported as such; only the babbler is still a script in tools/, put on the path
+for test_babble.py until it moves into the lab too."""
 
 import sys
 from pathlib import Path

@@ -1,8 +1,8 @@
 """Not letting anyone in: the host acts only on the feedback IDs it consumes; BENCH_CTRL works
 only on the emulator and only when it was started with accept_bench_ctrl; YAML is loaded
 without Python object tags; a run manifest cannot make the program write outside its own
-temporary directory. (DESIGN.md protocol table: BENCH_CTRL is "emulator-only"; DBC comment of
-0x7E0: "A real bench ignores it".)"""
+temporary directory. (docs/design/protocol.md: BENCH_CTRL is "emulator-only"; its DBC comment:
+"A real bench ignores it".)"""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-import fault_matrix as fm
+from hil.lab import fault_matrix as fm
 from drivers.harness import Harness
 from drivers.host import HostDrivers
 from hil.cli import main
@@ -49,7 +49,7 @@ def test_bench_ctrl_acts_only_on_an_emulator_that_accepts_it(session, accept):
         assert emu.faults.active is None
         # and it still answers the host normally
         out = emu.handle(HostDrivers().command(2, 0.0, 0.0, False, False, False), 2)
-        assert {m.arbitration_id for m in out} >= {0x180, 0x190}
+        assert {m.arbitration_id for m in out} >= {fm.DRIVE_FB, fm.LOAD_FB}
 
 
 def test_yaml_python_tags_are_refused(tmp_path):

@@ -21,7 +21,7 @@ import random
 import pytest
 
 import babble
-import fault_matrix as fm
+from hil.lab import fault_matrix as fm
 from drivers.bench_node import BenchNode
 from drivers.bus import open_bus
 from drivers.host import HostDrivers
@@ -57,12 +57,12 @@ def test_a_flood_of_other_ids_costs_nothing_and_every_frame_is_counted(tmp_path)
     # each one seen and rejected, but for the last tick's burst, sent after the last drain
     assert b.count > 5000 and 0 <= b.count - result.counts.filtered <= TICK_FLOOD
     assert result.counts.drain_limited == 0
-    assert not fm._rejected(host)                         # no bench frame was spoiled
+    assert not fm.rejected(host)                         # no bench frame was spoiled
 
 
 def test_a_flood_of_garbage_on_the_consumed_ids_is_counted_never_used(tmp_path):
     host, result, b = _flood_run(tmp_path, 0.5, "babble-mixed")
-    rejected = sum(fm._rejected(host).values())
+    rejected = sum(fm.rejected(host).values())
     # every frame of the flood is accounted for: filtered out (other IDs) or classified
     # (but for the last tick's burst, sent after the last drain)
     assert 0 <= (b.count - b.count_consumed) - result.counts.filtered <= TICK_FLOOD

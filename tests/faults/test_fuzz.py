@@ -14,7 +14,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import fault_matrix as fm
+from hil.lab import fault_matrix as fm
 from drivers.dbc import load_protocol
 from drivers.host import HostDrivers
 from hil.cli import main
@@ -29,7 +29,8 @@ frames = st.builds(
     lambda ident, data, ext, rtr, err, fd: can.Message(
         arbitration_id=ident, data=data, dlc=len(data), is_extended_id=ext, is_remote_frame=rtr,
         is_error_frame=err, is_fd=fd, check=False),
-    st.one_of(st.sampled_from(IDS), st.integers(0, 0x7FF), st.integers(0, 0x1FFFFFFF)),
+    st.one_of(st.sampled_from(IDS), st.integers(0, (1 << 11) - 1),
+              st.integers(0, (1 << 29) - 1)),
     st.binary(min_size=0, max_size=8), st.booleans(), st.booleans(), st.booleans(), st.booleans())
 
 
@@ -67,7 +68,7 @@ def test_random_frames_into_the_emulator_never_raise_nor_move_it(emulator_factor
     for k, m in enumerate(msgs):
         out = emu.handle(m, k)
         if emu.node.command is not None:       # only a good HOST_CMD is a command
-            assert m.arbitration_id == 0x080 and len(m.data) == 8
+            assert m.arbitration_id == PROTOCOL.frame("HOST_CMD").frame_id and len(m.data) == 8
         assert all(len(a.data) == 8 for a in out)
     assert emu.counts.bench_ctrl_applied == 0 and emu.open_mask == 0
 

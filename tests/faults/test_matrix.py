@@ -1,32 +1,33 @@
-"""The fault matrix (tools/fault_matrix.py): every case ends as DESIGN.md's rules say and the
-recording holds every frame the host handled.
+"""The fault matrix (hil.lab.fault_matrix): every case's fault is injected, the host detects it
+at the tick the rules give, and the case ends as the rules say with the recording holding every
+frame the host handled — and without its fault, every row fails.
 
-Expected outcomes, from DESIGN.md "Reception rules" and profiles/host.yaml: a frame with a bad
+Expected outcomes, from docs/design/reception.md and profiles/host.yaml: a frame with a bad
 CRC, a repeated or a skipped counter is dropped, so n frames lost in a row leave n + 1 ticks
 without a good frame (the one after a gap is dropped for its skipped counter); a controller is
 lost when its last good frame is older than 3 ticks — a lost drive is a FAULT with ESTOP, a
 lost load a trip (STOPPING → SAFE); a steadily delayed stream is as old as its delay; a drive
 reporting FAULT, an over-speed beyond 1050 rpm, a TL request beyond the DC machine's rating for
-more than 0.05 s trip; SIGINT/SIGTERM ramp down to SAFE; the bench's emulator, left without
-commands for longer than its 20 ms watchdog, latches torque off. Each row's bound on the ticks
-to react (``within``) is the rule's, with one tick of loop delay.
+more than 0.05 s trip; an open phase the scenario did not open is reported; SIGINT/SIGTERM ramp
+down to SAFE; the bench's emulator, left without commands for longer than its 20 ms watchdog,
+latches torque off. Each row's bound on the ticks to react (``within``) is the rule's, with one
+tick of loop delay.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
-import can
 import pytest
 
-import fault_matrix as fm
+from drivers.faults import FeedbackFaults
+from hil.lab import fault_matrix as fm
 
 ROOT = Path(__file__).resolve().parents[2]
-LOCKSTEP = [c[0] for c in fm.lockstep_cases()]
+LOCKSTEP = [c.fault for c in fm.lockstep_cases()]
 REALTIME = ["SIGINT to the host", "SIGTERM to the host", "SIGINT twice to the host",
             "emulator killed (stops answering)", "interface down (send and receive fail)",
             "disk full under the recording (ENOSPC)", "host killed (emulator alone, command watchdog)"]
@@ -39,21 +40,52 @@ def rows(tmp_path_factory):
 
 
 @pytest.mark.parametrize("fault", LOCKSTEP + REALTIME)
-def test_each_fault_ends_as_designed(rows, fault):
+def test_each_fault_is_injected_detected_and_ends_as_designed(rows, fault):
     r = rows[fault]
+    assert r.injected > 0, f"{fault}: nothing injected"
+    assert r.sign.met(r.detected), f"{fault}: {r.sign} expected, seen at {r.detected}"
     assert r.outcome == r.expect, f"{fault}: {r.reaction} → {r.final}"
     if r.within is not None:
         assert r.react_ticks is not None and r.react_ticks <= r.within, r
     if not r.expect_lost_ok:
         assert r.lost == 0, f"{fault}: {r.lost} frames missing from the recording"
+    assert r.ok, r.problems
     if fault.startswith("interface down"):
         # nothing reaches a bus that is down, ESTOP included: the bench's own command
         # watchdog is what stops it
         assert "watchdog tripped" in r.note
     elif r.expect == "FAULT" and "host killed" not in fault:
         assert r.estop, "a FAULT sends ESTOP"
-    if r.expect == "recovered":
+    if r.expect in ("recovered", "reported"):
         assert not r.estop
+
+
+def test_every_row_fails_without_its_fault(tmp_path):
+    """The self-check of the checks: the same cases with the injection switched off. Each row
+    must fail, on its injection check and on its detection check each."""
+    rows = fm.run_all(tmp_path, inject=False)
+    assert [r.fault for r in rows] == LOCKSTEP + REALTIME
+    for r in rows:
+        assert not r.ok, f"{r.fault} passes without its fault"
+        assert r.injected == 0 and not r.sign.met(r.detected), r
+
+
+def test_every_comm_fault_row_fails_with_a_broken_injector(tmp_path, monkeypatch):
+    """An injector that arms its faults but lets every frame through unchanged: the rows whose
+    fault goes through it fail, whatever the injector counts for itself."""
+    monkeypatch.setattr(FeedbackFaults, "process", lambda self, frames, tick: list(frames))
+    through_injector = [f for f in LOCKSTEP if any(w in f for w in (
+        "delayed", "CRC", "REPEAT_COUNTER", "STALE", "restart", "SILENT"))]
+    assert len(through_injector) == 12
+    rows = fm.run_all(tmp_path, fast=True)
+    for r in rows:
+        assert r.ok != (r.fault in through_injector), (r.fault, r.problems)
+
+
+def test_an_empty_selection_is_an_error(capsys):
+    assert fm.main(["--fast", "--only", "nosuchcase"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and "'nosuchcase'" in err
 
 
 def test_one_lost_frame_is_counted_not_tripped(rows):
@@ -62,12 +94,13 @@ def test_one_lost_frame_is_counted_not_tripped(rows):
     assert rows["one DRIVE_FB dropped"].rejected == {"SKIPPED_COUNTER": 1}
     # 100 ticks of duplicates: every copy repeats its original's counter
     assert rows["every feedback frame duplicated, 100 ticks"].rejected["REPEATED_COUNTER"] == 200
+    assert rows["every feedback frame duplicated, 100 ticks"].injected == 200
 
 
 def test_the_table_has_one_row_per_case(rows):
     text = fm.table(list(rows.values()))
     assert text.count("\n") == len(LOCKSTEP) + len(REALTIME) + 1
-    assert "| NO " not in text
+    assert "NO:" not in text
 
 
 def _netns_works() -> str | None:

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pytest
 
-import fault_matrix as fm
+from hil.lab import fault_matrix as fm
 from drivers.host import HostDrivers
 
 CMD = HostDrivers().codec["HOST_CMD"]
@@ -57,7 +57,7 @@ def _run(session, tmp_path, plant=None, cycle=None):
 
 
 def _commands(sent):
-    return [CMD.decode(bytes(m.data)) for m in sent if m.arbitration_id == 0x080]
+    return [CMD.decode(bytes(m.data)) for m in sent if m.arbitration_id == CMD.spec.frame_id]
 
 
 @pytest.mark.parametrize("what, spoil", [
@@ -76,7 +76,7 @@ def test_a_non_finite_value_faults_the_host_and_is_never_sent(session, tmp_path,
     # from the fault on, every command disables both controllers with zero torque
     assert all((c["DriveEnable"], c["LoadEnable"], c["LoadTorqueRef"]) == (0, 0, 0)
                for c in cmds[fault_at:])
-    estops = [ESTOP.decode(bytes(m.data))["Reason"] for m in sent if m.arbitration_id == 0x010]
+    estops = [ESTOP.decode(bytes(m.data))["Reason"] for m in sent if m.arbitration_id == ESTOP.spec.frame_id]
     assert REASONS["NON_FINITE"] in estops
 
 
@@ -108,5 +108,5 @@ def test_a_reference_the_protocol_cannot_carry_faults_and_sends_estop(session, t
     assert all(abs(c["SpeedRef"]) <= 3000 for c in _commands(sent))
     fault_at = next(t for t, text in host.events if "FAULT" in text)
     # "FAULT sends ESTOP and disables at once" (hil/host/supervisor.py)
-    estop_ticks = [round(m.timestamp / session.settings.dt) for m in sent if m.arbitration_id == 0x010]
+    estop_ticks = [round(m.timestamp / session.settings.dt) for m in sent if m.arbitration_id == ESTOP.spec.frame_id]
     assert estop_ticks and estop_ticks[0] == fault_at

@@ -1,9 +1,9 @@
-"""A short soak in lockstep SIL (tools/soak.py runs the full hour: 3.6 M ticks). It starts 5,000
+"""A short soak in lockstep SIL (python -m hil.lab.soak runs the full hour: 3.6 M ticks). It starts 5,000
 ticks before HOST_CMD's 16-bit Tick wraps (DBC: "Host tick index k modulo 65536"), so the
 counters wrap in 25,000 ticks as they do over an hour: the 16-bit tick once, the 8-bit echo
 ~100 times, the 4-bit alive counters (0..14, E2E profile 1) ~1,700 times."""
 
-import soak
+from hil.lab import soak
 
 
 def test_counters_wrap_cleanly_and_memory_stays_flat():
