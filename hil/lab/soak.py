@@ -37,7 +37,7 @@ def rss_bytes() -> int:
 
 @dataclass
 class SoakResult:
-    ticks: int
+    ticks: int                    # ticks run
     start_tick: int
     wall_s: float
     samples: list = field(default_factory=list)     # (tick, rss bytes, allocated blocks)
@@ -51,6 +51,32 @@ class SoakResult:
     commands: int = 0
     final_mode: str = ""
     reason: str = ""
+    planned: int = 0              # ticks asked for
+
+    def problems(self, rss_limit: int = 4 * 2**20, blocks_limit: int = 50_000) -> list[str]:
+        """What fails the soak (none: it passed). It must run every tick asked for with its
+        cycle still running at the end (the host's duration is the soak's, so RUN outlasts
+        it), check echoes and find none wrong, reject no frame at either end, step the model
+        once per command, and keep memory flat: one object leaked per tick would add a block
+        a tick (3.6 M over the hour; measured: +164)."""
+        out = []
+        if self.ticks != self.planned:
+            out.append(f"ran {self.ticks:,} of {self.planned:,} ticks")
+        if self.final_mode != "RUN":
+            out.append(f"ended {self.final_mode} ({self.reason}), not still running")
+        if self.echo_checks == 0:
+            out.append("no feedback echo checked")
+        if self.echo_mismatches or self.tick_mismatches:
+            out.append(f"{self.echo_mismatches} echo and {self.tick_mismatches} HOST_CMD Tick "
+                       f"mismatches")
+        if self.host_rejected or self.bench_rejected:
+            out.append(f"frames rejected: host {self.host_rejected}, bench {self.bench_rejected}")
+        if self.model_steps != self.commands + 1:
+            out.append(f"{self.model_steps:,} model steps for {self.commands:,} commands")
+        if self.rss_growth >= rss_limit or abs(self.blocks_growth) >= blocks_limit:
+            out.append(f"memory grew: RSS {self.rss_growth / 2**20:+.2f} MB, "
+                       f"{self.blocks_growth:+,} blocks")
+        return out
 
     @property
     def rss_growth(self) -> int:
@@ -88,7 +114,7 @@ def soak(ticks: int, start_tick: int = 0, every: int = 100_000, cycle: str = "da
                     duration=duration)
     host.supervisor.since = start_tick        # the supervisor counts its start-up from here
     emu = Emulator(session.bench, dt, accept_bench_ctrl=True)
-    res = SoakResult(ticks=0, start_tick=start_tick, wall_s=0.0)
+    res = SoakResult(ticks=0, start_tick=start_tick, wall_s=0.0, planned=ticks)
     to_host: list = []
     last_tick16 = None
     gc.collect()
@@ -135,9 +161,16 @@ def soak(ticks: int, start_tick: int = 0, every: int = 100_000, cycle: str = "da
     return res
 
 
+def _positive(text: str) -> int:
+    n = int(text)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text}: at least one tick")
+    return n
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--ticks", type=int, default=3_600_000)
+    ap = argparse.ArgumentParser(prog="python -m hil.lab.soak", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--ticks", type=_positive, default=3_600_000)
     ap.add_argument("--start-tick", type=int, default=0)
     ap.add_argument("--every", type=int, default=100_000, help="memory sample interval, ticks")
     ap.add_argument("--cycle", default="danish_seine")
@@ -151,13 +184,9 @@ def main(argv=None) -> int:
     res = soak(args.ticks, args.start_tick, args.every, args.cycle, progress=progress)
     for line in res.lines():
         print(line)
-    ok = (res.tick_mismatches == 0 and res.echo_mismatches == 0 and not res.host_rejected
-          and not res.bench_rejected and res.model_steps == res.commands + 1
-          and res.rss_growth < 4 * 2**20
-          # one object leaked per tick would add 3.5 M blocks; measured: +164 over the hour
-          and abs(res.blocks_growth) < 50_000)
-    print("soak: " + ("passed" if ok else "FAILED"))
-    return 0 if ok else 1
+    problems = res.problems()
+    print("soak: " + ("passed" if not problems else "FAILED: " + "; ".join(problems)))
+    return 1 if problems else 0
 
 
 if __name__ == "__main__":
