@@ -22,7 +22,7 @@ class Harness(Node):
 
     def phase_mask(self, mask: int) -> can.Message:
         """Open exactly the phases of ``mask`` (bit i = phase i+1); 0 heals them all."""
-        return self._ctrl(mask=mask, apply=1)
+        return self.control(mask=mask, apply=1)
 
     def comm_fault(self, kind: str, target: str, value: int = 1, duration: int = 0) -> can.Message:
         """Arm a comm fault (a CommFault name, e.g. 'drop'; 'none' clears) on a target node."""
@@ -30,11 +30,13 @@ class Harness(Node):
             raise ValueError(f"unknown comm fault {kind!r} (known: {', '.join(self._faults)})")
         if target not in self._targets:
             raise ValueError(f"unknown comm target {target!r} (known: {', '.join(self._targets)})")
-        return self._ctrl(fault=self._faults[kind], target=self._targets[target],
-                          value=value, duration=duration)
+        return self.control(fault=self._faults[kind], target=self._targets[target],
+                            value=value, duration=duration)
 
-    def _ctrl(self, mask: int = 0, apply: int = 0, fault: int = 0, target: int = 0,
-              value: int = 0, duration: int = 0) -> can.Message:
+    def control(self, mask: int = 0, apply: int = 0, fault: int = 0, target: int = 0,
+                value: int = 0, duration: int = 0) -> can.Message:
+        """Any BENCH_CTRL the DBC can carry, from raw codes — also what a bench must refuse (a
+        mask and a comm fault in one frame, three open phases): the emulator judges, not this."""
         return self._frame("BENCH_CTRL", {
             "CommFault": fault, "OpenPhaseMask": mask, "ApplyPhaseMask": apply,
             "CommTarget": target, "CommParam": value, "CommDuration": duration})

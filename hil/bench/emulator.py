@@ -10,11 +10,16 @@ both see identical frames.
 Safety, as real controller firmware must: an ESTOP latches zero torque and disabled gates until
 a HOST_CMD with DriveEnable off; :meth:`watchdog` does the same when the commands stop.
 BENCH_CTRL (fault injection) is obeyed only when the emulator was created with
-``accept_bench_ctrl`` and is otherwise counted and ignored.
+``accept_bench_ctrl`` and is otherwise counted and ignored. Any node on the bus can send one, so
+even then only what a scenario may ask is obeyed (:func:`refusal`): at most two open phases, a
+comm fault of the scenario format on the drive, the load or both, its value and duration within
+the format's bounds, one thing per frame. The rest is refused, counted by reason and logged;
+each command obeyed is logged.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import can
@@ -25,6 +30,9 @@ from drivers.faults import FeedbackFaults
 from drivers.receiver import Verdict
 from hil.bench.model import BenchCommand, BenchFeedback, BenchModel
 from hil.bench.profile import BenchParams
+from hil.config import build
+from hil.errors import ConfigError
+from hil.scenario import MAX_OPEN_PHASES, Event
 from hil.machines.drive import DriveMode
 from hil.machines.dc_machine import LoadMode
 
@@ -39,6 +47,7 @@ class EmulatorCounts:
     estops: int = 0
     bench_ctrl_applied: int = 0
     bench_ctrl_ignored: int = 0
+    bench_ctrl_refused: Counter = field(default_factory=Counter)   # by what was asked beyond
     watchdog_trips: int = 0
     unsendable: int = 0
     log: list[tuple[int, str]] = field(default_factory=list)
@@ -125,13 +134,18 @@ class Emulator:
         if not self.accept_bench_ctrl:
             self.counts.bench_ctrl_ignored += 1
             return
+        why = refusal(ctrl)
+        if why:
+            self.counts.bench_ctrl_refused[why.split(":")[0]] += 1
+            self.counts.log.append((tick, f"BENCH_CTRL refused: {why}"))
+            return
         self.counts.bench_ctrl_applied += 1
         if ctrl.open_phase_mask is not None:
             self.open_mask = ctrl.open_phase_mask
-            self.counts.log.append((tick, f"open-phase mask {ctrl.open_phase_mask:05b}"))
-        if ctrl.comm_fault != "NONE" or ctrl.open_phase_mask is None:
+            self.counts.log.append((tick, f"BENCH_CTRL: open-phase mask {ctrl.open_phase_mask:05b}"))
+        else:
             self.faults.apply_control(ctrl, tick)
-            self.counts.log.append((tick, f"comm fault {ctrl.comm_fault} on {ctrl.comm_target}"))
+            self.counts.log.append((tick, f"BENCH_CTRL: {self.faults.active or 'comm faults cleared'}"))
 
     def torque_off(self, tick: int, text: str) -> None:
         """Latch torque off and the gates disabled, as firmware does when its bus fails."""
@@ -144,3 +158,26 @@ class Emulator:
         if not self.latched:
             self.counts.log.append((tick, text))
         self.latched = why
+
+
+def refusal(ctrl: BenchControl) -> str:
+    """Why a BENCH_CTRL asks for more than a scenario may ("" when it does not), as
+    "what: why". A scenario event does one thing: opens or closes phases, leaving at most
+    :data:`~hil.scenario.MAX_OPEN_PHASES` open, or arms (or clears) one comm fault of its format
+    on the drive, the load or both, within the format's bounds — the scenario's own checks
+    (:class:`hil.scenario.Event`) judge the comm fault."""
+    if ctrl.open_phase_mask is not None:
+        if ctrl.comm_fault != "NONE":
+            return f"phases and a comm fault: a mask and {ctrl.comm_fault} in one frame"
+        n = bin(ctrl.open_phase_mask).count("1")
+        if n > MAX_OPEN_PHASES:
+            return f"open phases: {n} asked (mask {ctrl.open_phase_mask:05b}), a scenario " \
+                   f"opens at most {MAX_OPEN_PHASES}"
+        return ""
+    event = {"t": 0.0, "comm": str(ctrl.comm_fault).lower(), "target": str(ctrl.comm_target).lower(),
+             "value": ctrl.comm_param, "duration": ctrl.comm_duration}
+    try:
+        build(Event, event, "BENCH_CTRL")
+    except ConfigError as exc:
+        return f"{exc.key}: {exc.reason}" if exc.key else exc.reason   # "comm: unknown fault..."
+    return ""

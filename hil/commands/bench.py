@@ -75,7 +75,8 @@ def run(args) -> int:
     bad = {v.name: n for v, n in node.items() if n and v.name != "GOOD"}
     print(f"hil bench: stopped ({stats.reason}); {c.commands:,} commands answered, "
           f"{stats.sent:,} frames sent, ESTOP {c.estops}, watchdog {c.watchdog_trips}, "
-          f"BENCH_CTRL applied {c.bench_ctrl_applied} ignored {c.bench_ctrl_ignored}; "
+          f"BENCH_CTRL applied {c.bench_ctrl_applied} ignored {c.bench_ctrl_ignored} "
+          f"refused {dict(c.bench_ctrl_refused) or 0}; "
           f"rejected frames: {bad or 'none'}", flush=True)
     for tick, text in c.log[-20:]:
         print(f"  tick {tick}: {text}", file=sys.stderr)

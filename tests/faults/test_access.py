@@ -52,6 +52,68 @@ def test_bench_ctrl_acts_only_on_an_emulator_that_accepts_it(session, accept):
         assert {m.arbitration_id for m in out} >= {fm.DRIVE_FB, fm.LOAD_FB}
 
 
+def test_each_bench_ctrl_obeyed_is_logged(session):
+    emu = fm.fresh_emulator(session)
+    emu.handle(Harness().comm_fault("drop", "load", 3, 50), 7)
+    emu.handle(Harness().phase_mask(0b10001), 8)
+    assert emu.counts.bench_ctrl_applied == 2 and not emu.counts.bench_ctrl_refused
+    assert emu.counts.log == [(7, "BENCH_CTRL: DROP LOAD 1 frame in 3, from tick 7 until tick 57"),
+                              (8, "BENCH_CTRL: open-phase mask 10001")]
+
+
+CODES = {name: {str(v): k for k, v in fm.PROTOCOL.frame("BENCH_CTRL").signal(name).choices.items()}
+         for name in ("CommFault", "CommTarget")}
+
+
+@pytest.mark.parametrize("frame, counted, words", [
+    # hil/scenario.py: a 5-phase machine keeps smooth torque with at most 2 phases open
+    (Harness().phase_mask(0b00111), "open phases", "3 asked (mask 00111)"),
+    (Harness().phase_mask(0b11111), "open phases", "5 asked (mask 11111)"),
+    # a scenario event does one thing
+    (Harness().control(mask=0b00001, apply=1, fault=CODES["CommFault"]["SILENT"],
+                       target=CODES["CommTarget"]["BOTH"]), "phases and a comm fault", "SILENT"),
+    # a scenario's comm fault hits the drive, the load or both
+    (Harness().comm_fault("silent", "none"), "target", "got 'none'"),
+])
+def test_a_bench_ctrl_beyond_what_a_scenario_may_ask_is_refused_and_counted(session, frame,
+                                                                           counted, words):
+    emu = fm.fresh_emulator(session)
+    emu.handle(frame, 3)
+    assert emu.counts.bench_ctrl_refused == {counted: 1} and emu.counts.bench_ctrl_applied == 0
+    assert emu.open_mask == 0 and emu.faults.active is None
+    (tick, text), = emu.counts.log
+    assert tick == 3 and text.startswith("BENCH_CTRL refused: ") and words in text
+
+
+def test_phases_opened_by_another_node_are_in_the_hosts_final_status(session, tmp_path):
+    # another node on the bus, within what a scenario may ask: obeyed, and the host tells
+    host, seen = fm.lockstep(session, tmp_path / "log.blf",
+                             at_onset=fm.stranger(lambda h: h.phase_mask(0b11000)))
+    assert seen["emulator"].counts.bench_ctrl_applied == 1
+    assert host.mode.name == "SAFE" and host.failed
+    assert host.reason == (f"cycle complete; bench changed from outside the run: phase(s) 4+5 "
+                           f"open, not by the scenario (from tick {seen['onset'] + 2})")
+    assert (seen["onset"] + 2, "drive reports phase(s) 4+5 open, which the scenario does not "
+                               "open") in host.events
+
+
+def test_three_phases_asked_by_another_node_change_nothing(session, tmp_path):
+    host, seen = fm.lockstep(session, tmp_path / "log.blf",
+                             at_onset=fm.stranger(lambda h: h.phase_mask(0b00111)))
+    assert seen["emulator"].counts.bench_ctrl_refused == {"open phases": 1}
+    assert host.reason == "cycle complete" and not host.failed and seen["reporting"] == 0
+
+
+def test_phases_the_scenario_opens_are_not_reported(tmp_path):
+    scenario = tmp_path / "two_phases.yaml"
+    scenario.write_text("description: phases 2 and 5 open at 0.5 s\n"
+                        "events:\n  - {t: 0.5, open_phases: [2, 5]}\n", encoding="utf-8")
+    s = fm.short_session(fm.CYCLE_S, tmp_path, scenario=str(scenario))
+    host, seen = fm.lockstep(s, tmp_path / "log.blf")
+    assert seen["emulator"].open_mask == 0b10010 and seen["reporting"] > 0
+    assert host.reason == "cycle complete" and not host.failed
+
+
 def test_yaml_python_tags_are_refused(tmp_path):
     marker = tmp_path / "pwned"
     p = tmp_path / "ship.yaml"
