@@ -812,7 +812,7 @@ def run_all(tmp: Path, fast: bool = False, only: str | None = None,
 
 
 def table(rows: list[Row]) -> str:
-    lines = ["| fault | frames altered | detection (ticks after onset) | reaction | final state "
+    lines = ["| fault | injected | detection (ticks after onset) | reaction | final state "
              "| frames lost from log | as designed |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:

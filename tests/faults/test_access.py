@@ -6,7 +6,6 @@ temporary directory. (docs/design/protocol.md: BENCH_CTRL is "emulator-only"; it
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest

@@ -1,7 +1,8 @@
 """Numeric guards of the host tick: a non-finite or out-of-envelope value anywhere in the tick
 takes the host to FAULT (or, for a finite TL request beyond the rating, a trip) with the reason,
-and is never sent. DESIGN.md: "any ── non-finite value ──► FAULT (ESTOP, disable)"; the DBC
-carries SpeedRef within ±3000 rpm and LoadTorqueRef within ±30 N·m (drivers/bench.dbc)."""
+and is never sent. hil/host/supervisor.py: "any ──... non-finite value──► FAULT (ESTOP,
+disable)"; the DBC carries SpeedRef within ±3000 rpm and LoadTorqueRef within ±30 N·m
+(drivers/bench.dbc)."""
 
 from __future__ import annotations
 
