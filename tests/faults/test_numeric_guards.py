@@ -1,8 +1,8 @@
 """Numeric guards of the host tick: a non-finite or out-of-envelope value anywhere in the tick
 takes the host to FAULT (or, for a finite TL request beyond the rating, a trip) with the reason,
-and is never sent. docs/design/architecture.md, the supervisor: a non-finite value in any mode
-→ FAULT (ESTOP, disable); the DBC
-carries SpeedRef within ±3000 rpm and LoadTorqueRef within ±30 N·m (drivers/bench.dbc)."""
+and is never sent. hil/host/supervisor.py: "any ──... non-finite value──► FAULT (ESTOP,
+disable)"; the DBC carries SpeedRef within ±3000 rpm and LoadTorqueRef within ±30 N·m
+(drivers/bench.dbc)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import pytest
 
-import fault_matrix as fm
+from hil.lab import fault_matrix as fm
 from drivers.host import HostDrivers
 
 CMD = HostDrivers().codec["HOST_CMD"]
@@ -58,7 +58,7 @@ def _run(session, tmp_path, plant=None, cycle=None):
 
 
 def _commands(sent):
-    return [CMD.decode(bytes(m.data)) for m in sent if m.arbitration_id == 0x080]
+    return [CMD.decode(bytes(m.data)) for m in sent if m.arbitration_id == CMD.spec.frame_id]
 
 
 @pytest.mark.parametrize("what, spoil", [
@@ -77,7 +77,7 @@ def test_a_non_finite_value_faults_the_host_and_is_never_sent(session, tmp_path,
     # from the fault on, every command disables both controllers with zero torque
     assert all((c["DriveEnable"], c["LoadEnable"], c["LoadTorqueRef"]) == (0, 0, 0)
                for c in cmds[fault_at:])
-    estops = [ESTOP.decode(bytes(m.data))["Reason"] for m in sent if m.arbitration_id == 0x010]
+    estops = [ESTOP.decode(bytes(m.data))["Reason"] for m in sent if m.arbitration_id == ESTOP.spec.frame_id]
     assert REASONS["NON_FINITE"] in estops
 
 
@@ -109,5 +109,5 @@ def test_a_reference_the_protocol_cannot_carry_faults_and_sends_estop(session, t
     assert all(abs(c["SpeedRef"]) <= 3000 for c in _commands(sent))
     fault_at = next(t for t, text in host.events if "FAULT" in text)
     # "FAULT sends ESTOP and disables at once" (hil/host/supervisor.py)
-    estop_ticks = [round(m.timestamp / session.settings.dt) for m in sent if m.arbitration_id == 0x010]
+    estop_ticks = [round(m.timestamp / session.settings.dt) for m in sent if m.arbitration_id == ESTOP.spec.frame_id]
     assert estop_ticks and estop_ticks[0] == fault_at
