@@ -1,4 +1,4 @@
-"""manifest.json: what a run was (config texts, versions, options, events), enough for
+"""manifest.json: what a run was (config texts, versions, options, events, tick inputs), enough for
 ``replay check`` to rebuild the host and say why a recomputed command differs."""
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ import sys
 from importlib import metadata
 
 from hil import __version__
+from hil.host.inputs import records
 
 
 def versions() -> dict:
@@ -29,6 +30,7 @@ def manifest(session, command: str, host, **extra) -> dict:
         "options": session.options,
         "sources": session.sources,
         "events": host.events,
+        "inputs": records(host.inputs),    # what replay gives back to step() at each tick
         "final_mode": host.mode.name,
         "reason": host.reason,
         "failed": host.failed,

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from hil.bench.emulator import Emulator
+from hil.host.inputs import Input
 from hil.host.tick import HOST_COLUMNS, HostTick
 from hil.record import FrameRecorder
 from hil.results import SignalTable
@@ -28,8 +29,10 @@ class SilResult:
 
 def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int = 0,
             recorder: FrameRecorder | None = None,
-            progress: Callable[[float], None] | None = None) -> SilResult:
-    """Step host and emulator until the host is SAFE/FAULT (or ``max_ticks``)."""
+            progress: Callable[[float], None] | None = None,
+            inputs: dict[int, tuple[Input, ...]] | None = None) -> SilResult:
+    """Step host and emulator until the host is SAFE/FAULT (or ``max_ticks``); ``inputs``:
+    tick → the host's inputs at that tick (an operator's stop, scripted)."""
     every = host.s.signals_every
     table = SignalTable(HOST_COLUMNS, max_ticks // every + 2)
     in_flight: deque[list] = deque([[]] * extra_delay)   # feedback on its way to the host
@@ -42,7 +45,7 @@ def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int
             for m in to_host:
                 m.timestamp = k * dt
                 recorder.write(m, is_rx=True)
-        out = host.step(k, to_host)
+        out = host.step(k, to_host, inputs.get(k, ()) if inputs else ())
         if out.row is not None:
             table.append(out.row)
             if progress is not None and k % (every * 500) == 0:

@@ -58,7 +58,11 @@ def worker(trace: Path, passes: int) -> dict:
         groups = [(g.k, g.drained) for g in group_ticks(iter(src), wire)]
     finally:
         src.close()
-    stops = info.stop_requests()
+    # this tree gives the recorded tick inputs to step(); a baseline from before them
+    # (no RunInfo.tick_inputs) took only stop requests, set on the host
+    new_api = hasattr(info, "tick_inputs")
+    inputs = info.tick_inputs() if new_api else {}
+    stops = {} if new_api else info.stop_requests()
     clock = time.perf_counter_ns
     per_tick: list[float] = []
     digest = ""
@@ -68,10 +72,15 @@ def worker(trace: Path, passes: int) -> dict:
         h = hashlib.sha256()
         times = []
         for k, drained in groups:
-            if k in stops:
-                host.stop_request = stops[k]
-            t0 = clock()
-            out = host.step(k, drained)
+            if new_api:
+                ins = inputs.get(k, ())
+                t0 = clock()
+                out = host.step(k, drained, ins)
+            else:
+                if k in stops:
+                    host.stop_request = stops[k]
+                t0 = clock()
+                out = host.step(k, drained)
             times.append(clock() - t0)
             for m in out.frames:
                 h.update(m.arbitration_id.to_bytes(4, "little") + bytes(m.data))

@@ -11,6 +11,10 @@ keeps the wall-clock index honest).
 Whatever ends the run — the cycle, SIGINT/SIGTERM, a lost controller, a bus error, an exception —
 the last frames on the bus are a disabled HOST_CMD (and an ESTOP if the run failed), and the
 recording is flushed and closed.
+
+What the runtime learns outside the bus (a signal, a recording or bus failure, the end of the
+run) reaches the host only as a tick input (hil.host.inputs) of the next tick it steps, which
+the host keeps for the manifest: a replay gives each back at its tick.
 """
 
 from __future__ import annotations
@@ -23,10 +27,12 @@ from pathlib import Path
 import can
 
 from hil.errors import BusError
+from hil.host import inputs as tick_inputs
+from hil.host.inputs import Input, Kind
+from hil.host.reasons import Reason
 from hil.host.rt import Grants, release, request_realtime
 from hil.host.scheduler import Scheduler
 from hil.host.timing import Series
-from hil.host.supervisor import Mode
 from hil.host.tick import HOST_COLUMNS, HostTick
 from hil.record import CsvStream, FrameRecorder
 
@@ -69,15 +75,21 @@ class HostRuntime:
         self.peer = peer              # callable(n) after each tick's sends: an in-process bus peer
         self.counts = RunCounts()
         self._signals = 0
+        self._pending: list[Input] = []   # the next tick's inputs
 
     def _on_signal(self, signum, frame) -> None:
         self._signals += 1
         name = signal.Signals(signum).name
-        if self._signals == 1:
-            self.host.stop_request = name
-        else:  # a second signal: stop the ramp, fault now
-            self.host.stop_request = f"{name} (again): stop at once"
-            self.host.supervisor.p = _no_ramp(self.host.supervisor.p)
+        # a second signal: the operator will not wait for the ramp
+        self._pending.append(tick_inputs.stop(name) if self._signals == 1
+                             else tick_inputs.stop_now(name))
+
+    def _take_inputs(self) -> tuple[Input, ...]:
+        if not self._pending:
+            return ()
+        # a signal arriving in between lands in the new list: next tick's
+        taken, self._pending = self._pending, []
+        return tuple(taken)
 
     def run(self) -> RunResult:
         host, bus, counts = self.host, self.bus, self.counts
@@ -109,7 +121,7 @@ class HostRuntime:
                 k, late = sched.wait_next()
                 t_wake = time.monotonic_ns()
                 frames = self._drain()
-                out = host.step(n, frames)
+                out = host.step(n, frames, self._take_inputs())
                 sent = [m for m in out.frames if self._send(m)]
                 t_out = time.monotonic_ns()
                 response.add(t_out - t_wake)
@@ -136,24 +148,25 @@ class HostRuntime:
                     raise BusError(self._bus_error)
                 if self.record_error and not self._record_stop:
                     self._record_stop = True
-                    host.supervisor.failed = True
-                    host.stop_request = f"recording failed: {self.record_error}"
+                    self._pending.append(Input(Kind.STOP, Reason.RECORDING_FAILED,
+                                               f"recording failed: {self.record_error}"))
                 if host.done:
                     done_at = n if done_at is None else done_at
                     if n - done_at >= TAIL_TICKS:
                         break
         except (BusError, OSError) as exc:  # bus gone (no ramp can reach the bench): FAULT
-            error = str(exc) if isinstance(exc, BusError) else f"recording failed: {exc}"
-            host.events.append((n, f"bus error: {error}"))
-            host.fault(n, error)
+            if isinstance(exc, BusError):
+                error, code = str(exc), Reason.BUS_FAILED
+            else:
+                error, code = f"recording failed: {exc}", Reason.RECORDING_FAILED
+            self._pending.append(Input(Kind.FAIL, code, error))
         except BaseException as exc:
             error = f"{type(exc).__name__}: {exc}"
-            host.supervisor.failed = True
-            host.events.append((n, f"aborted: {error}"))
+            self._pending.append(Input(Kind.FAIL, Reason.ABORTED, f"aborted: {error}"))
             raise
         finally:
             sched.stop()
-            self._leave_safe(n, recorder)
+            self._leave(n, recorder)
             for s, h in previous.items():
                 signal.signal(s, h)
             for stream in (recorder, signals_csv, timing_csv):
@@ -210,12 +223,14 @@ class HostRuntime:
         self.counts.sent += 1
         return True
 
-    def _leave_safe(self, n: int, recorder: FrameRecorder) -> None:
-        """Never leave a torque command standing: a last disabled command, ESTOP if failed."""
-        drivers = self.host.drivers
-        frames = [drivers.command(n, 0.0, 0.0, False, False, False)]
-        if self.host.failed or self.host.mode == Mode.FAULT:
-            frames.append(drivers.estop("SHUTDOWN"))
+    def _leave(self, n: int, recorder: FrameRecorder) -> None:
+        """Never leave a torque command standing: the host's last tick, stepped with LEAVE
+        (a disabled command, ESTOP if failed), and the same frames without it if it raises."""
+        try:
+            frames = self.host.step(n, (), (*self._take_inputs(), tick_inputs.LEAVE)).frames
+        except Exception:  # the host itself broke (an aborted run's exception goes on)
+            drivers = self.host.drivers
+            frames = [drivers.command(n, 0.0, 0.0, False, False, False), drivers.estop("SHUTDOWN")]
         for m in frames:
             if self._send(m):  # the bench gets its safe command even if the recording failed
                 recorder.write(m, False)
@@ -259,7 +274,3 @@ class _Guarded:
                 self.failed = True
                 self.on_error(exc)
 
-
-def _no_ramp(p):
-    from dataclasses import replace
-    return replace(p, stop_timeout_ticks=1)

@@ -3,11 +3,14 @@ command. It never reads a clock or the bus; the host tick feeds it what it saw.
 
     INIT ──both controllers answering and healthy for settle_ticks──► ARMED ──arm_ticks──► RUN
       RUN ──cycle end, SIGINT/SIGTERM, a trip──► STOPPING ──stopped or stop_timeout──► SAFE
-      any ──lost drive, drive fault, over-speed, non-finite value──► FAULT (ESTOP, disable)
+      any ──lost drive, drive fault, over-speed, non-finite value, a FAIL input──► FAULT (ESTOP)
+      INIT, ARMED, RUN, STOPPING ──a second SIGINT/SIGTERM (STOP_NOW)──► SAFE at once
 
 In STOPPING the speed reference ramps to zero, TL is zero, then both controllers are disabled.
 FAULT sends ESTOP and disables at once: with the drive lost or failing, a ramp cannot be trusted.
-SAFE and FAULT are terminal. ``reason`` says in one line why the run left RUN.
+SAFE and FAULT are terminal. ``code`` says why the run left RUN (hil.host.reasons), ``reason``
+says it in one line for people. The tick's inputs (hil.host.inputs) are the only way in besides
+the observation.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 from hil.config import param
+from hil.host.inputs import Input, Kind
+from hil.host.reasons import Reason
 from hil.units import rad_s_to_rpm
 
 
@@ -32,6 +37,7 @@ class Mode(IntEnum):
 # the modes as module names for the per-tick comparisons: in Python 3.11 each ``Mode.X`` goes
 # through EnumType.__getattr__ (~70 ns), a dozen times a tick
 _INIT, _ARMED, _RUN, _STOPPING, _SAFE, _FAULT = Mode
+_STOP, _STOP_NOW, _FAIL = Kind.STOP, Kind.STOP_NOW, Kind.FAIL
 
 
 @dataclass(frozen=True)
@@ -61,7 +67,6 @@ class Observation:
     omega: float            # measured shaft speed, rad/s
     tl_request: float       # TL the emulation law wants, before the guard
     finite: bool            # every value of this tick's computation is finite
-    stop_request: str = ""  # non-empty: an operator stop (SIGINT/SIGTERM) or the cycle end
 
 
 @dataclass(frozen=True)
@@ -73,12 +78,13 @@ class Decision:
     speed_ref_cap: float     # |speed reference| may not exceed this (rad/s); inf in RUN
     zero_tl: bool
     estop: bool              # send ESTOP this tick
-    reason: str
+    reason: str              # for people
+    code: Reason             # for programs (the ESTOP frame's Reason)
 
 
 # what ARMED and RUN decide never varies: built once, not on every tick (Decision is frozen)
-_ARMED_DECISION = Decision(Mode.ARMED, True, True, False, 0.0, True, False, "")
-_RUN_DECISION = Decision(Mode.RUN, True, True, True, math.inf, False, False, "")
+_ARMED_DECISION = Decision(Mode.ARMED, True, True, False, 0.0, True, False, "", Reason.NONE)
+_RUN_DECISION = Decision(Mode.RUN, True, True, True, math.inf, False, False, "", Reason.NONE)
 
 
 @dataclass
@@ -87,20 +93,41 @@ class Supervisor:
     dt: float                # tick period, s (the supervisor counts ticks)
     mode: Mode = Mode.INIT
     reason: str = ""
+    code: Reason = Reason.NONE
     since: int = 0           # tick the current mode was entered
     tl_excess: int = 0
     settled: int = 0         # consecutive INIT ticks with both links fresh and healthy
     stop_from: float = 0.0   # speed when STOPPING began
     failed: bool = False     # the run ended because something went wrong
 
-    def step(self, k: int, o: Observation) -> Decision:
+    def step(self, k: int, o: Observation, inputs: tuple[Input, ...] = ()) -> Decision:
         p = self.p
+        stop = now = None
+        if inputs:
+            faulted = False
+            for i in inputs:
+                if i.kind is _FAIL:
+                    faulted = faulted or self.mode != _FAULT
+                    self.fail(k, i.reason, i.text)
+                elif i.kind is _STOP:
+                    stop = stop or i
+                elif i.kind is _STOP_NOW:
+                    now = now or i
+                # a failure ends the run failed whatever the mode it finds (a recording that
+                # fails after SAFE still failed the run)
+                self.failed = self.failed or i.reason.failed
+            if faulted:
+                return self._decide(k, o, estop=True)
         if self.mode in (_SAFE, _FAULT):
             return self._decide(k, o)
         fault = self._fault(o)
         if fault:
-            self._enter(k, Mode.FAULT, fault, failed=True)
+            self._enter(k, Mode.FAULT, *fault)
             return self._decide(k, o, estop=True)
+        if now is not None:      # the ramp's reason stays the run's reason
+            self._enter(k, Mode.SAFE, *((self.code, self.reason) if self.mode == _STOPPING
+                                        else (now.reason, now.text)))
+            return self._decide(k, o)
         if self.mode == _INIT:
             fresh = o.drive_seen and o.load_seen and o.drive_age <= p.link_timeout_ticks \
                 and o.load_age <= p.link_timeout_ticks and o.drive_healthy and o.load_healthy
@@ -108,60 +135,69 @@ class Supervisor:
             # nothing is enabled yet, so wait for it to settle instead of tripping in ARMED
             self.settled = self.settled + 1 if fresh else 0
             if self.settled > p.settle_ticks:
-                self._enter(k, Mode.ARMED, "")
-            elif o.stop_request:
-                self._enter(k, Mode.SAFE, f"stopped before start: {o.stop_request}")
+                self._enter(k, Mode.ARMED, Reason.NONE, "")
+            elif stop is not None:
+                self._enter(k, Mode.SAFE, stop.reason, f"stopped before start: {stop.text}")
             elif k - self.since >= p.start_timeout_ticks:
-                self._enter(k, Mode.SAFE, "controllers not seen healthy within "
-                                          f"{p.start_timeout_ticks} ticks", failed=True)
+                self._enter(k, Mode.SAFE, Reason.START_TIMEOUT, "controllers not seen healthy "
+                                                                f"within {p.start_timeout_ticks} ticks")
         elif self.mode in (_ARMED, _RUN):
-            trip = self._trip(o)
-            if trip or o.stop_request:
+            trip = self._trip(o) or (stop and (stop.reason, stop.text))
+            if trip:
                 self.stop_from = abs(o.omega)
-                self._enter(k, Mode.STOPPING, trip or o.stop_request, failed=bool(trip))
+                self._enter(k, Mode.STOPPING, *trip)
             elif self.mode == _ARMED and k - self.since >= p.arm_ticks:
-                self._enter(k, Mode.RUN, "")
+                self._enter(k, Mode.RUN, Reason.NONE, "")
             elif self.mode == _RUN:
                 return _RUN_DECISION     # the usual tick: what _decide would return
         elif self.mode == _STOPPING:
             cap = self._ramp_cap(k)
             if (cap == 0.0 and abs(o.omega) < p.stopped_speed) or k - self.since >= p.stop_timeout_ticks:
-                self._enter(k, Mode.SAFE, self.reason, failed=self.failed)
+                self._enter(k, Mode.SAFE, self.code, self.reason)
         return self._decide(k, o)
 
+    def fail(self, k: int, code: Reason, text: str) -> None:
+        """FAULT now, from outside the supervisor's own rules (a FAIL input; a value the
+        protocol cannot carry): a FAULT already entered keeps its first reason."""
+        self.failed = True
+        if self.mode != _FAULT:
+            self._enter(k, Mode.FAULT, code, text)
+
     # --- conditions -------------------------------------------------------------------------
-    def _fault(self, o: Observation) -> str:
+    # the conditions return (code, text), or None when none holds
+    def _fault(self, o: Observation) -> tuple[Reason, str] | None:
         p = self.p
         if not o.finite:
-            return "non-finite value in the host tick"
+            return Reason.NON_FINITE, "non-finite value in the host tick"
         if self.mode == _INIT:
-            return ""
+            return None
         if o.drive_age > p.link_timeout_ticks:
-            return f"drive controller lost: no good DRIVE_FB for {o.drive_age} ticks"
+            return Reason.DRIVE_LOST, f"drive controller lost: no good DRIVE_FB for {o.drive_age} ticks"
         if not o.drive_healthy:
-            return "drive controller reports a fault"
+            return Reason.DRIVE_FAULT, "drive controller reports a fault"
         if abs(o.omega) > p.overspeed:
-            return f"over-speed: {rad_s_to_rpm(abs(o.omega)):.0f} rpm > {rad_s_to_rpm(p.overspeed):.0f} rpm"
-        return ""
+            return Reason.OVERSPEED, (f"over-speed: {rad_s_to_rpm(abs(o.omega)):.0f} rpm > "
+                                      f"{rad_s_to_rpm(p.overspeed):.0f} rpm")
+        return None
 
-    def _trip(self, o: Observation) -> str:
+    def _trip(self, o: Observation) -> tuple[Reason, str] | None:
         p = self.p
         if o.load_age > p.link_timeout_ticks:
-            return f"load controller lost: no good LOAD_FB for {o.load_age} ticks"
+            return Reason.LOAD_LOST, f"load controller lost: no good LOAD_FB for {o.load_age} ticks"
         if not o.load_healthy:
-            return "load controller reports a fault"
+            return Reason.LOAD_FAULT, "load controller reports a fault"
         self.tl_excess = self.tl_excess + 1 if abs(o.tl_request) > p.tl_rating else 0
         if self.tl_excess > p.tl_excess_ticks:
-            return (f"TL request {o.tl_request:.2f} N·m beyond the bench rating {p.tl_rating:.2f} N·m "
-                    f"for {self.tl_excess} ticks")
-        return ""
+            return Reason.TL_EXCESS, (f"TL request {o.tl_request:.2f} N·m beyond the bench rating "
+                                      f"{p.tl_rating:.2f} N·m for {self.tl_excess} ticks")
+        return None
 
     # --- outputs ----------------------------------------------------------------------------
-    def _enter(self, k: int, mode: Mode, reason: str, failed: bool = False) -> None:
+    def _enter(self, k: int, mode: Mode, code: Reason, text: str) -> None:
         self.mode, self.since = mode, k
-        if reason:
-            self.reason = reason
-        self.failed = self.failed or failed
+        if code:
+            self.code, self.reason = code, text
+        self.failed = self.failed or code.failed
 
     def _ramp_cap(self, k: int) -> float:
         return max(0.0, self.stop_from - self.p.ramp_rate * (k - self.since) * self.dt)
@@ -173,5 +209,6 @@ class Supervisor:
         if m == _ARMED:
             return _ARMED_DECISION
         if m == _STOPPING:
-            return Decision(m, True, False, False, self._ramp_cap(k), True, False, self.reason)
-        return Decision(m, False, False, False, 0.0, True, estop, self.reason)
+            return Decision(m, True, False, False, self._ramp_cap(k), True, False, self.reason,
+                            self.code)
+        return Decision(m, False, False, False, 0.0, True, estop, self.reason, self.code)

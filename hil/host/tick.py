@@ -1,6 +1,8 @@
 """The host tick: one deterministic step from (state, frames drained at tick k) to the frames
 to send. ``run`` (over a bus), ``sil`` (lockstep, no bus) and ``replay`` (from a log) all call
 :meth:`HostTick.step` the same way, so a replay reproduces the recorded commands bit for bit.
+What else changes the host (an operator's stop, a failure the runtime saw, the run's end) is a
+tick input (hil.host.inputs) given to the same call and kept in ``inputs`` for the manifest.
 
 Per tick: validate and ingest the drained frames → latest good telemetry with ages → ship
 plant at the measured shaft speed → eq. 39 → safety supervisor → HOST_CMD (plus ESTOP and, for
@@ -20,6 +22,8 @@ from drivers.host import HostDrivers
 from hil.cycles import Cycle
 from hil.emulation import EmulationState, emulation_step
 from hil.host.config import HostSettings
+from hil.host.inputs import Input, Kind
+from hil.host.reasons import Reason
 from hil.host.supervisor import Decision, Mode, Observation, Supervisor
 from hil.plant import ShipPlant
 from hil.results import CORE_COLUMNS
@@ -30,8 +34,13 @@ from hil.units import m_s_to_kt, rad_s_to_rpm
 # the bench's scaled by 1/k) plus the bench's own quantities
 HOST_COLUMNS = CORE_COLUMNS + ("tl_ref_Nm", "tl_Nm", "i_a_A", "bench_torque_Nm", "mode", "guard")
 _HEALTHY_DRIVE = {"INIT", "READY", "RUNNING"}
-_ESTOP_REASON = {"drive controller lost": "DRIVE_LOST", "over-speed": "OVERSPEED",
-                 "non-finite": "NON_FINITE", "value outside": "NON_FINITE"}
+# the ESTOP frame's Reason (drivers/bench.dbc's value table) for a FAULT's code; UNSPECIFIED
+# for the others
+ESTOP_REASONS = {Reason.DRIVE_LOST: "DRIVE_LOST", Reason.OVERSPEED: "OVERSPEED",
+                 Reason.NON_FINITE: "NON_FINITE", Reason.ENCODE_REFUSED: "NON_FINITE"}
+_CYCLE_END = (Input(Kind.STOP, Reason.CYCLE_COMPLETE, "cycle complete"),)
+_INPUT_EVENT = {Kind.STOP: "stop requested: ", Kind.STOP_NOW: "stop requested: ",
+                Kind.FAIL: "failure: "}
 # the modes step() compares with every tick, as module names (``Mode.X`` costs ~70 ns: it goes
 # through EnumType.__getattr__ in Python 3.11)
 _RUN, _STOPPING, _FAULT = Mode.RUN, Mode.STOPPING, Mode.FAULT
@@ -69,7 +78,7 @@ class HostTick:
         self.emu = EmulationState()
         self.vs = 0.0
         self.k_run: int | None = None
-        self.stop_request = ""            # set by the runtime (signals); consumed by step()
+        self.inputs: list[tuple[int, Input]] = []   # (tick, input): what step() was given
         self.events: list[tuple[int, str]] = []   # (tick, text): the run's log
         self._next_event = 0
         # trace time of the next scenario event (inf: none left): step() tests only this
@@ -78,7 +87,7 @@ class HostTick:
         self._mode = Mode.INIT
 
     # -----------------------------------------------------------------------------------------
-    def step(self, k: int, frames: Iterable) -> TickOutput:
+    def step(self, k: int, frames: Iterable, inputs: tuple[Input, ...] = ()) -> TickOutput:
         s, emu_p = self.s, self.s.emulation
         drivers = self.drivers
         receive = drivers.receive
@@ -92,12 +101,10 @@ class HostTick:
 
         running = self._mode == _RUN
         t_cycle = (k - self.k_run) * s.dt if self.k_run is not None else 0.0
-        stop = self.stop_request
-        if stop:
-            self.events.append((k, f"stop requested: {stop}"))
-            self.stop_request = ""
-        elif running and t_cycle >= self.duration:
-            stop = "cycle complete"
+        if inputs:
+            self._take(k, inputs)
+        if running and t_cycle >= self.duration:
+            inputs = (*inputs, *_CYCLE_END)
 
         # ship plant and eq. 39 at the measured shaft speed
         tp, qp, rt, j = self.plant.forces(omega, self.vs)
@@ -110,14 +117,14 @@ class HostTick:
         d_state, l_state = dv.get("state"), lv.get("state")
         # positional (a third of the keyword call's cost), in the field order of Observation:
         # drive_seen, drive_age, drive_healthy, load_seen, load_age, load_healthy, omega,
-        # tl_request, finite, stop_request
+        # tl_request, finite
         obs = Observation(
             d_age is not None, _fresh_age(d_age, d.answered_tick, k),
             d_state in _HEALTHY_DRIVE or d_state is None,
             l_age is not None, _fresh_age(l_age, ld.answered_tick, k),
             l_state in _HEALTHY_DRIVE or l_state is None,
-            omega, wanted if running else 0.0, finite, stop)
-        dec = self.supervisor.step(k, obs)
+            omega, wanted if running else 0.0, finite)
+        dec = self.supervisor.step(k, obs, inputs)
         mode = dec.mode
         if mode != self._mode:
             self._on_mode(k, dec)
@@ -143,9 +150,11 @@ class HostTick:
             tl = 0.0
         out.insert(0, self._command(k, speed_ref, tl, dec))
         if dec.estop:
-            out.append(drivers.estop(_estop_reason(dec.reason)))
+            out.append(drivers.estop(ESTOP_REASONS.get(dec.code, "UNSPECIFIED")))
         elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
-            out.append(drivers.estop(_estop_reason(self.reason)))
+            out.append(drivers.estop(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED")))
+        if inputs and any(i.kind is Kind.LEAVE for i in inputs):
+            out = self._leave(k)
 
         row = None
         if k % s.signals_every == 0:
@@ -164,38 +173,47 @@ class HostTick:
             return self.drivers.command(k, speed_ref, tl, dec.drive_enable, dec.load_enable,
                                         self._ftc and dec.drive_enable)
         except EncodeError as exc:
-            self.fault(k, f"value outside the bench protocol: {exc}")
+            if self.supervisor.mode != Mode.FAULT:
+                self.events.append((k, f"{self._mode.name} → FAULT: value outside the bench "
+                                       f"protocol: {exc}"))
+            self.supervisor.fail(k, Reason.ENCODE_REFUSED, f"value outside the bench protocol: {exc}")
+            self._mode = Mode.FAULT
             return self.drivers.command(k, 0.0, 0.0, False, False, False)
 
-    def fault(self, k: int, reason: str) -> None:
-        """End in FAULT now, from outside the supervisor's own rules (a value the protocol
-        cannot carry, a bus that failed): the mode the run reports is then FAULT, not RUN."""
-        sup = self.supervisor
-        sup.failed = True
-        if sup.mode != Mode.FAULT:  # a FAULT already entered keeps its first reason
-            sup.reason = reason
-            self.events.append((k, f"{self._mode.name} → FAULT: {reason}"))
-        sup.mode = Mode.FAULT
-        self._mode = Mode.FAULT
+    def _take(self, k: int, inputs: tuple[Input, ...]) -> None:
+        """Keep this tick's inputs (for the manifest) and say them in the run's log."""
+        for i in inputs:
+            self.inputs.append((k, i))
+            if i.kind in _INPUT_EVENT:
+                self.events.append((k, _INPUT_EVENT[i.kind] + i.text))
+
+    def _leave(self, k: int) -> list[can.Message]:
+        """The run's last frames (a LEAVE input): never a torque command left standing — a
+        disabled command, and ESTOP SHUTDOWN if the run failed."""
+        d = self.drivers
+        out = [d.command(k, 0.0, 0.0, False, False, False)]
+        if self.failed or self._mode == Mode.FAULT:
+            out.append(d.estop("SHUTDOWN"))
+        return out
 
     def _on_mode(self, k: int, dec: Decision) -> None:
         """The supervisor changed mode (step() calls this only then)."""
         text = f"{self._mode.name} → {dec.mode.name}"
         if dec.reason and dec.mode in (Mode.STOPPING, Mode.SAFE, Mode.FAULT):
             if self._mode in (_RUN, Mode.ARMED):
-                self.supervisor.reason = self._why_lost(dec.reason)
+                self.supervisor.reason = self._why_lost(dec.code, dec.reason)
             text += f": {self.supervisor.reason}"
         self.events.append((k, text))
         if dec.mode == Mode.RUN:
             self.k_run = k
         self._mode = dec.mode
 
-    def _why_lost(self, reason: str) -> str:
+    def _why_lost(self, code: Reason, reason: str) -> str:
         """``reason``, and for a lost controller whether its frames stopped coming or kept
         coming and were dropped (a drive reporting speeds the shaft cannot reach is alive)."""
         d = self.drivers
-        for ctl, words in ((d.drive, "drive controller lost"), (d.load, "load controller lost")):
-            if words in reason and ctl.main is not None:
+        for ctl, lost in ((d.drive, Reason.DRIVE_LOST), (d.load, Reason.LOAD_LOST)):
+            if code == lost and ctl.main is not None:
                 rejected = d.receiver.last_rejected.get(ctl.main)
                 if rejected is None or (ctl.main_tick is not None and rejected[1] <= ctl.main_tick):
                     return f"{reason}, none arrived since"
@@ -244,6 +262,10 @@ class HostTick:
     def reason(self) -> str:
         return self.supervisor.reason
 
+    @property
+    def code(self) -> Reason:
+        return self.supervisor.code
+
 
 def _data_age(fb, k: int) -> int:
     """Ticks since a controller's last good feedback — or, when that feedback arrived late,
@@ -260,9 +282,3 @@ def _fresh_age(age: int | None, answered_tick: int | None, k: int) -> int:
         return age
     return max(age, k - 1 - answered_tick)
 
-
-def _estop_reason(reason: str) -> str:
-    for words, code in _ESTOP_REASON.items():
-        if words in reason:
-            return code
-    return "UNSPECIFIED"

@@ -2,11 +2,12 @@
 sends with the recorded one, bit for bit.
 
 The host is rebuilt from the manifest (the profile texts the run used, or current profiles for
-the kinds overridden), fed tick by tick (:mod:`hil.replay.ticks`), with each recorded stop
-request given back at the tick it was consumed. The first tick whose recomputed frames differ
-from the recorded ones (ID, payload or count) ends the check; the report names the signals that
-differ and by how much, and a likely cause: ``config`` (a profile other than the recorded one),
-``version`` (code or library versions other than the recorded ones) or else ``model change``.
+the kinds overridden), fed tick by tick (:mod:`hil.replay.ticks`), with each recorded tick
+input (stops, failures, the run's end: hil.host.inputs) given back at the tick it was taken.
+The first tick whose recomputed frames differ from the recorded ones (ID, payload or count) ends
+the check; the report names the signals that differ and by how much, and a likely cause:
+``config`` (a profile other than the recorded one), ``version`` (code or library versions other
+than the recorded ones) or else ``model change``.
 """
 
 from __future__ import annotations
@@ -118,7 +119,7 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     host = HostTick(s.settings, s.plant, s.cycle, s.scenario, duration=info.duration,
                     inject=info.manifest.get("options", {}).get("inject", True))
     wire = Wire(host.drivers.mapping)
-    stops = info.stop_requests()
+    inputs = info.tick_inputs()
     res = CheckResult(trace, groups=GroupStats(), counts=src.counts,
                       recorded_mode=str(info.manifest.get("final_mode", "")))
     frames = with_progress(src, progress) if progress is not None else iter(src)
@@ -127,9 +128,7 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     try:
         for g in group_ticks(frames, wire, order, res.groups):
             k = g.k
-            if stops and k in stops:
-                host.stop_request = stops[k]
-            out = step(k, g.drained).frames
+            out = step(k, g.drained, inputs.get(k, ()) if inputs else ()).frames
             ticks += 1
             sent = g.sent
             if not sent:

@@ -8,12 +8,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.errors import ConfigError
+from hil.host.inputs import Input, from_records
 from hil.manifest import versions
 from hil.profiles import resolve
 from hil.session import Session, session_from_manifest
 
 OVERRIDABLE = {"ship": "", "bench": "", "host": "", "cycle": "cycles", "scenario": "scenarios"}
-STOP_PREFIX = "stop requested: "
 # versions whose change can change a recomputed frame (the platform is reported, not blamed)
 _VERSION_KEYS = ("hil", "python", "python-can", "cantools", "numpy", "scipy")
 
@@ -55,17 +55,13 @@ class RunInfo:
     def dt(self) -> float:
         return self.session.settings.dt
 
-    def stop_requests(self) -> dict[int, str]:
-        """tick → reason of every stop request the run consumed (SIGINT, SIGTERM, operator)."""
-        out = {}
-        for entry in self.manifest.get("events", ()):
-            try:
-                tick, text = entry
-            except (TypeError, ValueError):
-                continue
-            if isinstance(text, str) and text.startswith(STOP_PREFIX):
-                out[int(tick)] = text[len(STOP_PREFIX):]
-        return out
+    def tick_inputs(self) -> dict[int, tuple[Input, ...]]:
+        """tick → the inputs the run's host took at that tick besides frames (stops, failures,
+        the run's end), from the manifest.
+
+        :raises ConfigError: a malformed ``inputs`` record
+        """
+        return from_records(self.manifest.get("inputs"), str(self.where))
 
     def config_differences(self) -> list[str]:
         """Profiles the replay uses that are not the recorded ones (hash by hash)."""

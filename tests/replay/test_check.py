@@ -162,8 +162,9 @@ def test_other_versions_are_named(run):
 
 
 def test_stop_request_is_fed_back_at_its_tick(run):
-    # A run stopped by SIGINT: the manifest says at which tick the host consumed the request;
+    # A run stopped by SIGINT: the manifest says at which tick the host took the request;
     # without it the replay would go on running the cycle where the run was stopping.
+    from hil.host import inputs
     from hil.host.tick import HostTick
     from hil.manifest import manifest as make_manifest
     from hil.record import FrameRecorder
@@ -177,22 +178,15 @@ def test_stop_request_is_fed_back_at_its_tick(run):
     out = run / "stopped"
     out.mkdir()
     rec = FrameRecorder(out / "frames.blf")
-
-    real_step = host.step
-
-    def step(k, frames):
-        if k == 600:
-            host.stop_request = "SIGINT"
-        return real_step(k, frames)
-    host.step = step
-    run_sil(host, emulator, 5000, recorder=rec)
+    run_sil(host, emulator, 5000, recorder=rec, inputs={600: (inputs.stop("SIGINT"),)})
     rec.close()
     (out / "manifest.json").write_text(json.dumps(make_manifest(s, "sil", host)))
-    assert [600, "stop requested: SIGINT"] in json.loads((out / "manifest.json").read_text())["events"]
+    recorded = json.loads((out / "manifest.json").read_text())["inputs"]
+    assert recorded == [{"tick": 600, "kind": "stop", "reason": "OPERATOR_STOP", "text": "SIGINT"}]
     assert check(out / "frames.blf").identical
     # and without the stop request the replay differs right there
     m2 = json.loads((out / "manifest.json").read_text())
-    m2["events"] = [e for e in m2["events"] if "stop requested" not in e[1]]
+    m2["inputs"] = []
     (out / "nostop.json").write_text(json.dumps(m2))
     res = check(out / "frames.blf", out / "nostop.json")
     assert not res.identical and res.first.tick == 600
