@@ -148,13 +148,14 @@ class HostTick:
             speed_ref = math.copysign(cap, omega)
         if dec.zero_tl:
             tl = 0.0
-        out.insert(0, self._command(k, speed_ref, tl, dec))
-        if dec.estop:
-            out.append(drivers.estop(ESTOP_REASONS.get(dec.code, "UNSPECIFIED")))
-        elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
-            out.append(drivers.estop(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED")))
         if inputs and any(i.kind is Kind.LEAVE for i in inputs):
-            out = self._leave(k)
+            out = self._leave(k)         # instead of the tick's own frames
+        else:
+            out.insert(0, self._command(k, speed_ref, tl, dec))
+            if dec.estop:
+                out.append(drivers.estop(ESTOP_REASONS.get(dec.code, "UNSPECIFIED")))
+            elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
+                out.append(drivers.estop(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED")))
 
         row = None
         if k % s.signals_every == 0:

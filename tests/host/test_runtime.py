@@ -1,6 +1,8 @@
 """The real-time host on a python-can virtual bus with the emulator as an in-process peer:
 end states and recording completeness for the cases of issue 5 (DESIGN.md: a controller is
-lost 3 ticks after its last good frame; the bench must never be left with a torque command)."""
+lost 3 ticks after its last good frame; the bench must never be left with a torque command),
+and that each run replays bit for bit from its recording and its manifest's tick inputs
+(docs/design/replay.md), however it ended."""
 
 import json
 import os
@@ -14,6 +16,7 @@ from drivers.host import HostDrivers
 from hil.bench.emulator import Emulator
 from hil.bench.process import poll
 from hil.host.supervisor import Mode
+from hil.replay.check import check
 from hil.runner import host_receive_ids, run_host
 from hil.session import open_session
 
@@ -35,6 +38,24 @@ def run(tmp_path, peer_factory, duration=1.5, channel="rt-test"):
 
 def log(tmp_path):
     return list(can.LogReader(str(tmp_path / "frames.blf")))
+
+
+ESTOP_REASON = {v: k for k, v in HostDrivers().codec["ESTOP"].spec.signal("Reason").choices.items()}
+
+
+def replays_identical_and_needs(tmp_path, kind):
+    """The run replays identical, and differs once its manifest loses its inputs of ``kind``:
+    the tick (the first input's) where they are needed, whose frames then differ."""
+    res = check(tmp_path / "frames.blf")
+    assert res.identical, res.lines()
+    m = json.loads((tmp_path / "manifest.json").read_text())
+    ticks = [i["tick"] for i in m["inputs"] if i["kind"] == kind]
+    assert ticks, m["inputs"]
+    m["inputs"] = [i for i in m["inputs"] if i["kind"] != kind]
+    (tmp_path / "without.json").write_text(json.dumps(m))
+    res = check(tmp_path / "frames.blf", tmp_path / "without.json")
+    assert not res.identical and res.first.tick == ticks[0], res.lines()
+    return res
 
 
 def test_a_short_run_ends_safe_with_every_tick_in_the_log(tmp_path):
@@ -71,8 +92,18 @@ def test_emulator_killed_mid_run_is_detected_within_the_timeout(tmp_path):
     assert dead_after < fault_tick <= dead_after + 3 + 1
     frames = log(tmp_path)
     assert frames[-1].arbitration_id == 0x010          # ESTOP is the last frame on the bus
+    last = HostDrivers().codec["ESTOP"].decode(bytes(frames[-1].data))["Reason"]
+    assert last == ESTOP_REASON["SHUTDOWN"]
     cmds = [m for m in frames if m.arbitration_id == 0x080]
     assert len(cmds) == result.counts.ticks + 1          # nothing lost from the recording
+    # the last command's counter follows the one before (0..14 in the DBC): the bench takes it
+    spec = HostDrivers().codec["HOST_CMD"]
+    counter = [spec.decode(bytes(m.data))["Counter"] for m in cmds[-2:]]
+    assert counter[1] == (counter[0] + 1) % int(spec.spec.signal("Counter").maximum + 1)
+    # the FAULT run replays identical, its last ESTOP included: the run's end (after the
+    # last counted tick) is an input of the tick that sends it
+    res = replays_identical_and_needs(tmp_path, "leave")
+    assert res.first.tick == result.counts.ticks and "recorded ESTOP" in res.first.what
 
 
 def test_sigint_ramps_down_and_ends_safe_not_failed(tmp_path):
@@ -89,6 +120,33 @@ def test_sigint_ramps_down_and_ends_safe_not_failed(tmp_path):
     assert result.counts.ticks < 5000                     # stopped early
     # the emulator ended disabled: its last command had the drive off
     assert emu.node.command is None or not emu.node.command.drive_enable
+    replays_identical_and_needs(tmp_path, "stop")
+
+
+def test_a_second_sigint_ends_the_ramp_at_once_and_the_run_replays(tmp_path):
+    # at 2.5 s into maneuver_120s the shaft turns fast enough that the 600 rpm/s ramp of
+    # profiles/host.yaml lasts longer than the 10 ticks before the second signal
+    first, second = 2500, 2510
+
+    def factory(emu, bus):
+        def peer(n):
+            poll(emu, bus, n)
+            if n in (first, second):
+                os.kill(os.getpid(), signal.SIGINT)
+        return peer
+
+    result, summary, emu = run(tmp_path, factory, duration=5.0)
+    host = result.host
+    assert host.mode == Mode.SAFE and not host.failed and host.reason == "SIGINT"
+    # each signal is taken by the tick after the peer's turn that sent it
+    moves = [(t, text) for t, text in host.events if "→" in text]
+    assert moves[-2:] == [(first + 1, "RUN → STOPPING: SIGINT"), (second + 1, "STOPPING → SAFE: SIGINT")]
+    cmds = [HostDrivers().codec["HOST_CMD"].decode(bytes(m.data)) for m in log(tmp_path)
+            if m.arbitration_id == 0x080]
+    # still ramping, drive enabled, up to the tick before; disabled from that tick on
+    assert cmds[second]["DriveEnable"] == 1 and cmds[second]["SpeedRef"] != 0
+    assert all(c["DriveEnable"] == 0 == c["LoadEnable"] for c in cmds[second + 1:])
+    replays_identical_and_needs(tmp_path, "stop now")
 
 
 class BrokenBus(can.BusABC):
