@@ -11,7 +11,8 @@ can's udp_multicast on 239.74.163.2, which must never leave loopback.) Steps:
    this user may ask for it; waits for its "hil bench: on" line;
 3. ``hil run --bus ... --inject``, the real-time host;
 4. optionally SIGKILL the emulator (``--kill-bench-after S``) or SIGINT the host
-   (``--interrupt-host-after S``) S seconds into the host's run;
+   (``--interrupt-host-after S``) S seconds into the host's run, and again
+   ``--interrupt-again-after S2`` seconds later;
 5. SIGINT the emulator, keep its final counts line.
 
 It then reads the run directory and prints: frames lost (a command without its DRIVE_FB and
@@ -298,6 +299,10 @@ def measure(a: argparse.Namespace) -> Outcome:
                 else:
                     res.event = "host interrupted (SIGINT)"
                     host.send_signal(signal.SIGINT)
+                    if a.interrupt_again_after is not None:
+                        time.sleep(a.interrupt_again_after)
+                        res.event = "host interrupted twice (SIGINT, SIGINT)"
+                        host.send_signal(signal.SIGINT)
         try:
             res.host_exit = host.wait(limit)
         except subprocess.TimeoutExpired:
@@ -421,6 +426,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dma-latency", action="store_true", help="hil run --dma-latency")
     p.add_argument("--kill-bench-after", type=float, default=None, metavar="S")
     p.add_argument("--interrupt-host-after", type=float, default=None, metavar="S")
+    p.add_argument("--interrupt-again-after", type=float, default=None, metavar="S",
+                   help="a second SIGINT this long after the first (stop at once)")
     p.add_argument("--no-sil", action="store_true", help="skip the hil sil reference")
     p.add_argument("--sil-from", type=Path, default=None, metavar="DIR",
                    help="compare with this earlier hil sil run directory (same cycle, scenario, "

@@ -102,7 +102,7 @@ def test_a_load_lost_trips_with_its_code_and_no_estop(session, tmp_path):
 
 
 @pytest.mark.parametrize("code, wire", [(Reason.BUS_FAILED, "UNSPECIFIED"),
-                                        (Reason.ABORTED, "UNSPECIFIED")])
+                                        (Reason.ABORTED, "UNSPECIFIED")], ids=lambda x: str(x))
 def test_the_code_not_the_words_chooses_the_estop_reason(tmp_path, code, wire):
     # a forced failure whose text names other causes: the frame says the code's value
     s = open_session(cycle="maneuver_120s", duration=1.0, mechanical=True)

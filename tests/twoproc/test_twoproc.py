@@ -1,6 +1,7 @@
 """``hil bench`` and ``hil run`` as two processes at 1 kHz on python-can's udp_multicast bus, in
 a private loopback-only network namespace (tools/netns), through tools/twoproc.py: a short run,
-the emulator killed mid-run, Ctrl-C on the host (issue 5).
+the emulator killed mid-run, Ctrl-C on the host once and twice (issue 5); each run's recording
+replays bit for bit (``replay check``), however the run ended.
 
 The expectations are the protocol's and the supervisor's rules (DESIGN.md): one HOST_CMD per
 tick, each answered by one DRIVE_FB and one LOAD_FB, DRIVE_FB2 every 10th tick; a controller
@@ -69,6 +70,14 @@ def twoproc(tmp_path: Path, *args: str) -> dict:
     return r
 
 
+def replays_identical(r: dict) -> None:
+    """The run's frames, replayed with its manifest's tick inputs: every frame recomputed."""
+    from hil.replay.check import check
+    res = check(r["out"] / "run" / "frames.blf")
+    assert res.identical, "\n".join(res.lines())
+    assert res.ticks == r["summary"]["ticks"] + 1          # and the final command's tick
+
+
 def bench_count(line: str, what: str) -> int:
     return int(re.search(rf"{what} (\d+)", line).group(1))
 
@@ -126,6 +135,7 @@ def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_
     assert log["commands"] == s["ticks"] + 1 and log["ticks_in_order"] and log["estop_last"]
     timing = (r["out"] / "run" / "timing.csv").read_text().splitlines()
     assert len(timing) == 1 + s["ticks"]
+    replays_identical(r)
 
 
 def test_ctrl_c_on_the_host_stops_it_safe_and_the_emulator_zeroes_its_torque(netns, tmp_path):
@@ -144,3 +154,19 @@ def test_ctrl_c_on_the_host_stops_it_safe_and_the_emulator_zeroes_its_torque(net
     line = r["bench_line"]
     assert bench_count(line, "watchdog") == 1 and bench_count(line, "ESTOP") == 0, line
     assert any("no HOST_CMD for" in x and "torque off" in x for x in r["bench_log"]), r["bench_log"]
+    replays_identical(r)
+
+
+def test_ctrl_c_twice_on_the_host_disables_at_once_and_the_run_replays(netns, tmp_path):
+    # 5 s into maneuver_120s the 600 rpm/s ramp of profiles/host.yaml takes ~0.1 s more than
+    # the second signal's 50 ms; the escalation ends it: SAFE, not a failure
+    r = twoproc(tmp_path, "--duration", "8", "--interrupt-host-after", "5",
+                "--interrupt-again-after", "0.05", *TOLERANT)
+    s = r["summary"]
+    assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and not s["failed"], r["stdout"]
+    moves = [(t, text) for t, text in s["host_events"] if "→" in text or "requested" in text]
+    stop, again = (t for t, text in moves if text.startswith("stop requested"))
+    assert moves[-4:] == [(stop, "stop requested: SIGINT"), (stop, "RUN → STOPPING: SIGINT"),
+                          (again, "stop requested: SIGINT (again): stop at once"),
+                          (again, "STOPPING → SAFE: SIGINT")], moves
+    replays_identical(r)
