@@ -7,6 +7,8 @@ asked, no echo checked."""
 
 import pytest
 
+from hil.host.inputs import Input, Kind
+from hil.host.reasons import Reason
 from hil.host.tick import HostTick
 from hil.lab import soak
 
@@ -28,10 +30,10 @@ def test_counters_wrap_cleanly_and_memory_stays_flat():
 def test_a_host_that_faults_early_fails_the_soak(monkeypatch):
     step = HostTick.step
 
-    def faulting(self, k, frames):
+    def faulting(self, k, frames, inputs=()):
         if k == 305:
-            self.fault(k, "broken on purpose")
-        return step(self, k, frames)
+            inputs = (*inputs, Input(Kind.FAIL, Reason.ABORTED, "broken on purpose"))
+        return step(self, k, frames, inputs)
     monkeypatch.setattr(HostTick, "step", faulting)
     r = soak.soak(3_000, every=1_000, cycle="maneuver_120s", echo_every=101)
     # the soak stops with the host: 306 ticks run (0..305), the FAULT its last mode
