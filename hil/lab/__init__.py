@@ -1,0 +1,2 @@
+"""The lab: studies, benchmarks and self-checks; not the runtime; each module runs as
+`python -m hil.lab.<name>`."""
