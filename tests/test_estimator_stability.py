@@ -1,5 +1,5 @@
 """The dω/dt estimators' stability against the loop delay: the linearised loop's poles
-(tools/estimator_study.py, written from the loop's timing, not from the simulation code) must
+(hil/lab/estimator_study.py, written from the loop's timing, not from the simulation code) must
 predict what the lockstep SIL does.
 
 Numbers asserted come from outside the simulation: the closed-form characteristic polynomial of
@@ -10,21 +10,13 @@ side of its stability boundary (the SIL must then flip between bounded and oscil
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from hil.lab import estimator_study as es
 from hil.session import open_session
-
-_TOOL = Path(__file__).resolve().parents[1] / "tools" / "estimator_study.py"
-_spec = importlib.util.spec_from_file_location("estimator_study", _TOOL)
-es = importlib.util.module_from_spec(_spec)
-sys.modules.setdefault("estimator_study", es)   # dataclasses look their module up
-_spec.loader.exec_module(es)
 
 # 5 s: at rest, ramp to 400 rpm, hold — long enough for an unstable mode (|z| ≈ 1.03–1.07 per
 # tick, e-fold in 15–35 ticks) to reach the guard, short enough to stay fast

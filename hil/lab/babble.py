@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """A babbling node: a stranger on the bench bus flooding it with garbage, and the side-by-side
 measurement of what that costs the host.
 
@@ -9,15 +8,15 @@ frames/s of 8 bytes at 1 Mbit/s). On a real CAN bus a babbler cannot exceed that
 frames the host needs still get their share of the bus only if their IDs win arbitration; on
 udp_multicast or vcan nothing limits the rate, so ``--fps`` can go beyond.
 
-    babble.py --bus SPEC [--fps N] [--seconds S] [--seed N] [--log sent.txt]
+    python -m hil.lab.babble --bus SPEC [--fps N] [--seconds S] [--seed N] [--log sent.txt]
         flood the bus (the babbler process)
-    babble.py --side-by-side [--bus SPEC] [--rate HZ] [--seconds S] [--rounds N]
+    python -m hil.lab.babble --side-by-side [--bus SPEC] [--rate HZ] [--seconds S] [--rounds N]
         run ``hil bench`` + ``hil run`` (1 kHz by default) without and with a babbler, in
         turns, and print missed deadlines, lateness, rejected frames and garbage values used
 
 The side-by-side mode needs a bus other processes share: udp_multicast inside tools/netns
-(the default: ``tools/netns run -- .venv/bin/python tools/babble.py --side-by-side``) or
-socketcan:vcan0 (``tools/vcan run -- .venv/bin/python tools/babble.py --side-by-side --bus
+(the default: ``tools/netns run -- .venv/bin/python -m hil.lab.babble --side-by-side``) or
+socketcan:vcan0 (``tools/vcan run -- .venv/bin/python -m hil.lab.babble --side-by-side --bus
 socketcan:vcan0 --rate 200 --no-rt --link-timeout-ticks 100 --babbler-idle``; the guest is
 slow and has one CPU: a reduced rate, no SCHED_FIFO spin, a looser link timeout, and the
 babbler at SCHED_IDLE, as a node with its own CPU would be). On this VM the two-process
@@ -49,14 +48,13 @@ from pathlib import Path
 
 import can
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from drivers.busload import frame_bits
+from drivers.dbc import load_protocol
+from drivers.host import HostDrivers
+from drivers.receiver import Verdict
+from hil.profiles import profiles_dir
 
-from drivers.busload import frame_bits  # noqa: E402
-from drivers.dbc import load_protocol  # noqa: E402
-from drivers.host import HostDrivers  # noqa: E402
-from drivers.receiver import Verdict  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]   # the checkout: the processes' working directory
 
 MULTICAST = "udp_multicast:239.74.163.2"   # python-can's default IPv4 group (tools/netns)
 BITRATE = 1_000_000                        # DESIGN.md default bit rate
@@ -275,7 +273,7 @@ def _hil() -> list[str]:
 
 def _host_profile(tmp: Path, rate: float, link_timeout_ticks: int | None = None,
                   flush_interval_s: float | None = None) -> Path:
-    text = (ROOT / "profiles" / "host.yaml").read_text(encoding="utf-8")
+    text = (profiles_dir() / "host.yaml").read_text(encoding="utf-8")
     lines = [f"rate_hz: {rate:g}" if line.startswith("rate_hz:") else line
              for line in text.splitlines()]
     for key, value in (("link_timeout_ticks", link_timeout_ticks),
@@ -335,7 +333,7 @@ def one_run(tmp: Path, bus: str, rate: float, seconds: float, babble_fps: float 
         sent_log = tmp / "babble-sent.txt"
         if babble_fps:
             idle = ["chrt", "-i", "0"] if babbler_idle and shutil.which("chrt") else []
-            blog = start(idle + [sys.executable, str(Path(__file__).resolve()), "--bus", bus,
+            blog = start(idle + [sys.executable, "-m", "hil.lab.babble", "--bus", bus,
                           "--fps", f"{babble_fps:g}", "--seed", str(seed), "--log", str(sent_log),
                           "--consumed-share", f"{share:g}"],
                          "babble", cpus[0] if cpus else "")
@@ -415,7 +413,7 @@ def side_by_side(bus: str, rate: float, seconds: float, rounds: int, fps: float,
                       f"{sch.get('stalls', '?')} stalls, "
                       f"p99 {sch['lateness_us']['p99']:.0f} µs, ended {s['final_mode']} "
                       f"({s['reason']})", flush=True)
-    timeout = link_timeout_ticks or _link_timeout(ROOT / "profiles" / "host.yaml")
+    timeout = link_timeout_ticks or _link_timeout(profiles_dir() / "host.yaml")
     print(f"\nbabble side by side: {bus}, host at {rate:g} Hz, {seconds:g} s per run, "
           f"flood {fps:.0f} frames/s, {100 * share:.0f} % of them on the consumed IDs, "
           f"link timeout {timeout} ticks{'' if link_timeout_ticks else ' (shipped)'}, "

@@ -1,7 +1,6 @@
-#!/usr/bin/env python3
 """Fast-path codec against cantools, side by side in one run: encode + decode of each cyclic frame.
 
-    .venv/bin/python tools/bench_codec.py [--repeat 15] [--number 2000]
+    .venv/bin/python -m hil.lab.bench_codec [--repeat 15] [--number 2000]
 
 Prints, per frame, the median over repeats of one encode + decode on each path and the ratio
 fast / cantools (target: at most 1/3). Both paths do the same work: strict range checks, the E2E
@@ -14,11 +13,8 @@ import argparse
 import statistics
 import sys
 import timeit
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from drivers.codec import Codec  # noqa: E402
+from drivers.codec import Codec
 
 
 def sample(fc) -> dict:

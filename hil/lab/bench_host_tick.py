@@ -7,11 +7,13 @@ load change on the machine hits both. Each worker also hashes every frame the ho
 every signals row: equal digests mean the two trees send the same bits.
 
 The baseline tree is ``git archive <rev>`` in a temporary directory, put first on PYTHONPATH
-(the venv's editable install points at this tree).
+(the venv's editable install points at this tree). A worker runs this file by its path (``python -P``,
+not ``-m hil.lab...``), so that its ``hil`` is the one PYTHONPATH names (a baseline may have no
+``hil.lab``); the file imports nothing but the standard library until the worker runs.
 
-    .venv/bin/python tools/bench_host_tick.py                     # baseline HEAD, 20 s trace
-    .venv/bin/python tools/bench_host_tick.py --baseline f41f8e2   # before the issue-7 speed-up
-    taskset -c 1 .venv/bin/python tools/bench_host_tick.py        # on one quiet core
+    .venv/bin/python -m hil.lab.bench_host_tick                     # baseline HEAD, 20 s trace
+    .venv/bin/python -m hil.lab.bench_host_tick --baseline f41f8e2   # before the issue-7 speed-up
+    taskset -c 1 .venv/bin/python -m hil.lab.bench_host_tick        # on one quiet core
 """
 
 from __future__ import annotations
@@ -28,20 +30,19 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]   # this tree
 
 
 def make_trace(out: Path, duration: float, cycle: str) -> Path:
-    """The same lockstep trace tools/bench_replay.py measures (imported late: this module is
-    also loaded by workers that put another tree first on sys.path)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_replay import make_trace as replay_trace
+    """The same lockstep trace hil.lab.bench_replay measures (imported late: workers load this
+    file with another tree's ``hil`` first on PYTHONPATH)."""
+    from hil.lab.bench_replay import make_trace as replay_trace
 
     return replay_trace(out, duration, cycle)
 
 
 def worker(trace: Path, passes: int) -> dict:
-    """Time HostTick.step over ``trace`` (imports from whichever tree is first on sys.path)."""
+    """Time HostTick.step over ``trace`` (imports from whichever tree is first on PYTHONPATH)."""
     import can  # noqa: F401 (import cost outside the timing)
 
     import hil
@@ -98,7 +99,7 @@ def export_tree(rev: str, into: Path) -> Path:
 
 def run_worker(tree: Path, trace: Path, passes: int) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    done = subprocess.run([sys.executable, str(ROOT / "tools" / "bench_host_tick.py"), "--worker",
+    done = subprocess.run([sys.executable, "-P", str(Path(__file__).resolve()), "--worker",
                            "--trace", str(trace), "--passes", str(passes)],
                           cwd=tree, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
@@ -106,7 +107,7 @@ def run_worker(tree: Path, trace: Path, passes: int) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", default="HEAD", help="git revision to compare (default HEAD)")
     ap.add_argument("--duration", type=float, default=20.0, help="trace length, s (default 20)")
@@ -115,7 +116,7 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=6, help="worker pairs (default 6)")
     ap.add_argument("--passes", type=int, default=1, help="passes over the trace per worker")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if args.worker:
         print(json.dumps(worker(args.trace, args.passes)))
         return 0

@@ -1,12 +1,19 @@
-"""What no script measured yet: ``hil sil``'s real-time factor with the electrical bench model
-on maneuver_120s (target ≥ 5×), and what the bench emulator and the host tick each cost per 1 ms
-tick (the CPU share ``hil bench`` and ``hil run`` will need at 1 kHz).
+"""``hil sil``'s real-time factor with the electrical bench model on maneuver_120s (target
+≥ 5×), and what the bench emulator and the host tick each cost per 1 ms tick (the CPU share
+``hil bench`` and ``hil run`` will need at 1 kHz).
 
 Both are measured on the pieces ``hil sil`` is built from (open_session → HostTick + Emulator →
-run_sil), the first run untouched, the second with each call timed."""
+run_sil), the first run untouched, the second with each call timed. hil.lab.benchmarks puts
+them in its table; alone:
+
+    .venv/bin/python -m hil.lab.bench_lockstep [--quick]
+"""
 
 from __future__ import annotations
 
+import argparse
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -15,9 +22,9 @@ import numpy as np
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
 from hil.host.timing import nearest_rank
+from hil.lab.benchmarks import Row, Skipped, text_table
 from hil.session import open_session
 from hil.sil import run_sil
-from rows import Row, Skipped
 
 CYCLE = "maneuver_120s"
 QUICK_S = 15.0       # simulated seconds in --quick
@@ -77,17 +84,34 @@ def measure(quick: bool, work: Path) -> list[Row | Skipped]:
     model = "electrical" if electrical else "mechanical"
     rows: list[Row | Skipped] = [
         Row(f"hil sil {label}, {model} bench, real-time factor (target ≥ 5×)", rtf, "×",
-            "target", TARGET_RTF, source="tools/bench/lockstep.py (hil.sil.run_sil)"),
+            "target", TARGET_RTF, source="hil.lab.bench_lockstep (hil.sil.run_sil)"),
         # on a shared VM the wall clock also counts other processes' time slices
         Row(f"hil sil {label}, the same on process CPU time", rtf_cpu, "×", "target", TARGET_RTF,
-            source="tools/bench/lockstep.py (time.process_time)")]
+            source="hil.lab.bench_lockstep (time.process_time)")]
     host_ns, emu_ns, dt = per_tick_costs(duration)
     tick_us = dt * 1e6
     for name, ns in (("bench emulator per HOST_CMD", emu_ns), ("host tick", host_ns)):
         v = np.sort(ns[ns > 0]) / 1e3
-        src = "tools/bench/lockstep.py (thread CPU time)"
+        src = "hil.lab.bench_lockstep (thread CPU time)"
         rows.append(Row(f"{name}, CPU mean per 1 ms tick (= CPU share at 1 kHz)", float(v.mean()),
                         "µs", "tick", tick_us, source=src))
         rows.append(Row(f"{name}, CPU p99 per tick", float(nearest_rank(v, 99)), "µs", "tick",
                         tick_us, source=src))
     return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help=f"the first {QUICK_S:g} s of the cycle")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="bench-lockstep-") as work:
+        got = measure(args.quick, Path(work))
+    print(text_table([r for r in got if isinstance(r, Row)]))
+    for r in got:
+        if isinstance(r, Skipped):
+            print(f"skipped: {r.what}: {r.why}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,11 +1,10 @@
-#!/usr/bin/env python3
 """Cost of one host tick of the bench model, healthy and faulted, against an empty loop.
 
 Prints the median µs per 1 ms tick and the CPU fraction that is at 1 kHz for: the electrical
 model healthy (rated speed, rated load), one phase open with the healthy strategy, one phase
 open reconfigured (FTC), two phases open reconfigured, and the mechanical-only option — side by
 side with an empty Python loop of the same tick count as the anchor (this machine's speed).
-Usage: tools/bench_model_speed.py [--ticks 3000]
+Usage: python -m hil.lab.bench_model_speed [--ticks 3000]
 """
 
 from __future__ import annotations
@@ -16,12 +15,9 @@ import gc
 import statistics
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from hil.bench.model import BenchCommand, BenchModel  # noqa: E402
-from hil.bench.profile import load_bench  # noqa: E402
+from hil.bench.model import BenchCommand, BenchModel
+from hil.bench.profile import load_bench
 
 
 def _time_ticks(model: BenchModel, cmd: BenchCommand, mask: int, ticks: int) -> list[float]:
@@ -40,11 +36,11 @@ def _time_ticks(model: BenchModel, cmd: BenchCommand, mask: int, ticks: int) -> 
     return out
 
 
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=3000)
     ap.add_argument("--profile", default=None)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     p = load_bench(args.profile)
     dt = 1e-3
     w, tn = p.pmsm.omega_rated, p.pmsm.torque_rated
@@ -83,4 +79,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

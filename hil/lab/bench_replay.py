@@ -13,8 +13,8 @@ Part 1 runs ``--repeat`` times (LogReader, check and the host tick alternating, 
 on the machine hits all three) and prints medians; the ratio is the median of the per-round
 ratios.
 
-    .venv/bin/python tools/bench_replay.py --quick
-    .venv/bin/python tools/bench_replay.py            # a 10-minute trace: ~25 min in all
+    .venv/bin/python -m hil.lab.bench_replay --quick
+    .venv/bin/python -m hil.lab.bench_replay            # a 10-minute trace: ~25 min in all
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from hil.pacer import Pacer
 from hil.replay.check import check
 from hil.replay.play import play
 from hil.replay.runinfo import run_info
+from hil.replay.ticks import Wire
 
 
 def make_trace(out: Path, duration: float, cycle: str) -> Path:
@@ -59,24 +60,25 @@ def host_only(path: Path) -> tuple[int, float]:
     info = run_info(path)
     s = info.session
     host = HostTick(s.settings, s.plant, s.cycle, s.scenario, duration=info.duration)
+    wire = Wire()                     # the command frame and its Tick signal, from the DBC
     groups, rx = [], []
     for m in can.LogReader(str(path)):
         if m.is_rx:
             rx.append(m)
-        elif m.arbitration_id == 0x080:
-            groups.append((int.from_bytes(m.data[2:4], "little"), rx))
+        elif m.arbitration_id == wire.cmd_id:
+            groups.append((wire.command_tick(m), rx))
             rx = []
     k_prev, base = -1, 0
     t0 = time.perf_counter()
     for tick, drained in groups:
         if tick < k_prev:
-            base += 65536
+            base += wire.tick_mod
         k_prev = tick
         host.step(base + tick, drained)
     return len(groups), time.perf_counter() - t0
 
 
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a 20 s trace")
     ap.add_argument("--duration", type=float, default=None, help="trace length, s (default 600)")
@@ -85,7 +87,7 @@ def main() -> int:
     ap.add_argument("--no-rt", action="store_true", help="skip the SCHED_FIFO playback")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of part 1 (default 3)")
     ap.add_argument("--no-play", action="store_true", help="part 1 only")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     duration = args.duration or (20.0 if args.quick else 600.0)
     with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
         path = args.trace or make_trace(Path(tmp) / "run", duration, args.cycle)

@@ -1,9 +1,8 @@
-#!/usr/bin/env python3
 """Benchmark: `hil simulate` on the full danish_seine cycle (issue 2 target: < 20 s wall on 2
 cores). Prints the median wall time of N runs, the real-time factor and, as an anchor measured
 in the same run, an empty Python loop of the same step count (the interpreter's floor).
 
-usage: .venv/bin/python tools/bench_simulate.py [--repeat 3] [--json FILE]
+usage: .venv/bin/python -m hil.lab.bench_simulate [--repeat 3] [--json FILE]
 """
 
 from __future__ import annotations
@@ -11,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 
 from hil.cycles import load_cycle
@@ -37,20 +37,21 @@ def measure(repeat: int) -> dict:
             "ratio_to_empty_loop": wall / floor, "target_wall_s": 20.0, "ratio_to_target": wall / 20.0}
 
 
-def main() -> None:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", help="also write the figures as JSON")
-    r = measure(ap.parse_args().repeat)
+    args = ap.parse_args(argv)
+    r = measure(args.repeat)
     print(f"simulate danish_seine: {r['wall_s_median']:.2f} s wall (median of runs) for "
           f"{r['cycle_s']:,.0f} s → {r['real_time_factor']:,.0f}× real time; {r['us_per_step']:.1f} µs/step")
     print(f"  anchor: empty loop of {r['steps']:,} steps {r['empty_loop_s']:.3f} s "
           f"(×{r['ratio_to_empty_loop']:.0f}); target 20 s (ratio {r['ratio_to_target']:.2f})")
-    args = ap.parse_args()
     if args.json:
         with open(args.json, "w") as f:
             json.dump(r, f, indent=2)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

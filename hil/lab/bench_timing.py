@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Wake-up lateness of hil.host.scheduler against Debian's cyclictest, side by side, one run.
 
 For each rate (1 kHz, 5 kHz) and each load (idle; the other CPU busy-looping), it runs, one
@@ -14,13 +13,13 @@ and prints one table (what, ours, cyclictest, ratio ours/cyclictest) plus comput
 the tick budget; --json FILE writes every figure. Needs root for SCHED_FIFO; without cyclictest
 (apt-get install -y rt-tests) only our column is filled.
 
-    sudo .venv/bin/python tools/bench_timing.py                 # ~20 s per case, 8 cases
-    sudo .venv/bin/python tools/bench_timing.py --quick --json /tmp/timing.json
+    sudo .venv/bin/python -m hil.lab.bench_timing                 # ~20 s per case, 8 cases
+    sudo .venv/bin/python -m hil.lab.bench_timing --quick --json /tmp/timing.json
 
 --bus-roundtrip measures instead a python-can udp_multicast round trip between two processes at
 1 kHz; it refuses to run outside tools/netns (packets must not leave the machine):
 
-    tools/netns run -- .venv/bin/python tools/bench_timing.py --bus-roundtrip
+    tools/netns run -- .venv/bin/python -m hil.lab.bench_timing --bus-roundtrip
 """
 
 from __future__ import annotations
@@ -36,13 +35,11 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from hil.host import rt  # noqa: E402
-from hil.host.scheduler import Scheduler  # noqa: E402
-from hil.host.timing import nearest_rank  # noqa: E402
+from hil.host import rt
+from hil.host.scheduler import Scheduler
+from hil.host.timing import nearest_rank
 
 MULTICAST_GROUP = "239.74.163.2"  # python-can UdpMulticastBus.DEFAULT_GROUP_IPv4
 
@@ -157,7 +154,7 @@ def with_steal(cpu: int, run) -> dict:
 
 
 def run_ours(rate, seconds, cpu, dma, spin_us, compute, priority) -> dict:
-    cmd = [sys.executable, __file__, "--_worker", json.dumps(
+    cmd = [sys.executable, "-m", "hil.lab.bench_timing", "--_worker", json.dumps(
         [rate, seconds, cpu, dma, spin_us, compute, priority])]
 
     def run() -> dict:
@@ -250,8 +247,8 @@ def bench(args) -> int:
     loads = ["idle"] + (["loaded"] if load_cpu is not None else [])
     if args.compute == "host":   # one lockstep trace long enough for the fastest case
         import tempfile
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from bench_replay import make_trace
+
+        from hil.lab.bench_replay import make_trace
         trace_s = seconds * max(args.rates) / 1000 + 1
         trace = make_trace(Path(tempfile.mkdtemp(prefix="bench-timing-")) / "sil", trace_s,
                            "maneuver_120s" if trace_s <= 120 else "danish_seine")
@@ -310,15 +307,24 @@ def in_private_netns() -> str | None:
     return None
 
 
+def roundtrip_ids() -> tuple[int, int]:
+    """The round trip's frame IDs, the bench DBC's: a HOST_CMD out, a DRIVE_FB back."""
+    from drivers.dbc import load_protocol
+
+    protocol = load_protocol()
+    return protocol.frame("HOST_CMD").frame_id, protocol.frame("DRIVE_FB").frame_id
+
+
 def echo_node(seconds: float) -> None:
     import can
+    command, answer = roundtrip_ids()
     with can.Bus(interface="udp_multicast", channel=MULTICAST_GROUP) as bus:
         print("ready", flush=True)
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             msg = bus.recv(timeout=0.1)
-            if msg is not None and msg.arbitration_id == 0x080:
-                bus.send(can.Message(arbitration_id=0x180, data=msg.data, is_extended_id=False))
+            if msg is not None and msg.arbitration_id == command:
+                bus.send(can.Message(arbitration_id=answer, data=msg.data, is_extended_id=False))
 
 
 def bus_roundtrip(frames: int) -> int:
@@ -327,7 +333,9 @@ def bus_roundtrip(frames: int) -> int:
         print(f"bench_timing: refusing udp_multicast outside tools/netns: {why}", file=sys.stderr)
         return 2
     import can
-    echo = subprocess.Popen([sys.executable, __file__, "--_echo", str(frames / 1000 + 5)],
+    command, answer = roundtrip_ids()
+    echo = subprocess.Popen([sys.executable, "-m", "hil.lab.bench_timing", "--_echo",
+                             str(frames / 1000 + 5)],
                             stdout=subprocess.PIPE, text=True)
     try:
         assert echo.stdout.readline().strip() == "ready"
@@ -340,14 +348,14 @@ def bus_roundtrip(frames: int) -> int:
                 k, _ = sched.wait_next()
                 payload = k.to_bytes(4, "little")
                 t1 = time.perf_counter_ns()
-                bus.send(can.Message(arbitration_id=0x080, data=payload, is_extended_id=False))
+                bus.send(can.Message(arbitration_id=command, data=payload, is_extended_id=False))
                 while True:  # our own datagram loops back too: wait for the echo's
                     msg = bus.recv(timeout=0.0008)
                     if msg is None:
                         lost += 1
                         rtt[i] = -1
                         break
-                    if msg.arbitration_id == 0x180 and bytes(msg.data) == payload:
+                    if msg.arbitration_id == answer and bytes(msg.data) == payload:
                         rtt[i] = time.perf_counter_ns() - t1
                         break
         rt.release(grants)

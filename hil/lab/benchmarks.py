@@ -1,46 +1,224 @@
-#!/usr/bin/env python3
 """Every benchmark of the project in one run, one table: what, figure, anchor figure, ratio.
 
-    .venv/bin/python tools/bench/run.py [--quick] [--out DIR] [--only NAME ...]
+    .venv/bin/python -m hil.lab.benchmarks [--quick] [--out DIR] [--only NAME ...]
 
 Each figure stands beside an anchor measured in the same run on the same machine (cyclictest,
 cantools, the 1 ms tick, an empty Python loop) or beside its target, so the ratio says more than
-the figure on a shared, noisy VM. Runs: scheduler lateness vs cyclictest (tools/bench_timing.py,
-needs root for SCHED_FIFO), codec vs cantools (tools/bench_codec.py), hil simulate
-(tools/bench_simulate.py), bench model per tick (tools/bench_model_speed.py), replay check vs
-python-can's LogReader (tools/bench_replay.py, when present), and hil sil's real-time factor plus
-the emulator's and host tick's cost per 1 ms tick (tools/bench/lockstep.py). --quick shortens
-every one for CI (about 1.5 min); the full run takes about 5.5 min on 2 cores. Writes
-DIR/bench.md and DIR/bench.json (default runs/bench).
+the figure on a shared, noisy VM. Runs, each in a subprocess as a user would run it: scheduler
+lateness vs cyclictest (hil.lab.bench_timing, needs root for SCHED_FIFO), codec vs cantools
+(hil.lab.bench_codec), hil simulate (hil.lab.bench_simulate), bench model per tick
+(hil.lab.bench_model_speed), replay check vs python-can's LogReader (hil.lab.bench_replay);
+and in this process hil sil's real-time factor plus the emulator's and host tick's cost per
+1 ms tick (hil.lab.bench_lockstep). --quick shortens every one for CI (about 1.5 min); the full
+run takes about 5.5 min on 2 cores. Writes DIR/bench.md and DIR/bench.json (default runs/bench).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
+import re
+import subprocess
 import sys
 import tempfile
 import time
 import traceback
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(1, str(HERE.parents[1]))
+ROOT = Path(__file__).resolve().parents[2]   # the checkout: the benchmarks' working directory
 
-import lockstep  # noqa: E402
-import scripts  # noqa: E402
-from rows import Row, Skipped, markdown_table, text_table  # noqa: E402
+
+# -- one figure beside the anchor it is read against, and the table they make ----------------
+@dataclass(frozen=True)
+class Row:
+    what: str                  # what was measured (target in brackets when there is one)
+    figure: float
+    unit: str
+    anchor: str                # what the figure is set against, measured in the same run
+    anchor_figure: float
+    ratio: float | None = None     # figure / anchor_figure unless given
+    source: str = ""           # the script or module that measured it
+
+    def ratio_value(self) -> float:
+        if self.ratio is not None:
+            return self.ratio
+        return self.figure / self.anchor_figure if self.anchor_figure else math.nan
+
+    def as_dict(self) -> dict:
+        return asdict(self) | {"ratio": self.ratio_value()}
+
+
+@dataclass(frozen=True)
+class Skipped:
+    what: str
+    why: str
+
+
+def num(x: float, unit: str = "") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    if abs(x) >= 1000:
+        s = f"{x:,.0f}"
+    elif abs(x) >= 100:
+        s = f"{x:.0f}"
+    elif abs(x) >= 10:
+        s = f"{x:.1f}"
+    elif abs(x) >= 0.1 or x == 0:
+        s = f"{x:.2f}"
+    else:
+        s = f"{x:.3g}"
+    return f"{s} {unit}".rstrip() if unit not in ("×", "%") else f"{s}{unit}"
+
+
+def cells(r: Row) -> tuple[str, str, str, str]:
+    return (r.what, num(r.figure, r.unit), f"{r.anchor} {num(r.anchor_figure, r.unit)}",
+            num(r.ratio_value()))
+
+
+def text_table(rows: list[Row]) -> str:
+    head = ("what", "figure", "anchor figure", "ratio")
+    body = [cells(r) for r in rows]
+    widths = [max(len(x[i]) for x in [head, *body]) for i in range(4)]
+    line = lambda c: "  ".join(  # noqa: E731
+        (c[i].ljust(widths[i]) if i in (0, 2) else c[i].rjust(widths[i])) for i in range(4))
+    return "\n".join([line(head), "  ".join("-" * w for w in widths), *map(line, body)])
+
+
+def markdown_table(rows: list[Row]) -> str:
+    out = ["| what | figure | anchor figure | ratio |", "| --- | ---: | --- | ---: |"]
+    out += ["| " + " | ".join(c.replace("|", "\\|") for c in cells(r)) + " |" for r in rows]
+    return "\n".join(out)
+
+
+# -- the benchmark modules, run as they are, their output turned into rows --------------------
+def _run(module: str, *args: str, timeout: float = 600) -> str:
+    """What ``python -m hil.lab.MODULE ARGS`` prints."""
+    cmd = [sys.executable, "-m", f"hil.lab.{module}", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    # bench_codec exits 1 when its target is missed: still a measurement
+    if proc.returncode not in (0, 1) or not proc.stdout.strip():
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"hil.lab.{module} exited {proc.returncode}: {tail}")
+    return proc.stdout
+
+
+def timing(quick: bool, work: Path) -> list[Row | Skipped]:
+    """Scheduler wake-up lateness against cyclictest, same CPU, same duration, one run."""
+    out = work / "bench_timing.json"
+    _run("bench_timing", "--json", str(out), *(["--quick"] if quick else []))
+    data = json.loads(out.read_text())
+    rows: list[Row | Skipped] = []
+    grants = data["cases"][0]["ours"]["grants"] if data["cases"] else ""
+    for case in data["cases"]:
+        ours, cyc = case["ours"], case.get("cyclictest")
+        if cyc is None:
+            rows.append(Skipped(f"scheduler lateness {case['name']}",
+                                "cyclictest absent (apt-get install -y rt-tests)"))
+            continue
+        for q in ("p99", "p99.9"):
+            rows.append(Row(f"scheduler wake-up lateness {q}, {case['name']}",
+                            ours["lateness_us"][q], "µs", "cyclictest", cyc["lateness_us"][q],
+                            source=f"hil.lab.bench_timing ({grants})"))
+    return rows
+
+
+_CODEC_LINE = re.compile(r"^(\w+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$")
+
+
+def codec(quick: bool, work: Path) -> list[Row | Skipped]:
+    """Fast-path codec against cantools, encode + decode per cyclic frame (target ≤ 1/3)."""
+    args = ["--repeat", "5", "--number", "500"] if quick else []
+    rows: list[Row | Skipped] = []
+    for line in _run("bench_codec", *args).splitlines():
+        m = _CODEC_LINE.match(line.strip())
+        if m:
+            frame, fast, slow, _ = m.groups()
+            rows.append(Row(f"codec encode+decode {frame} (target ≤ 0.33)", float(fast), "µs",
+                            "cantools", float(slow), source="hil.lab.bench_codec"))
+    return rows
+
+
+def simulate(quick: bool, work: Path) -> list[Row | Skipped]:
+    """hil simulate's danish_seine wall time (target < 20 s) and cost per step."""
+    out = work / "bench_simulate.json"
+    _run("bench_simulate", "--repeat", "1" if quick else "3", "--json", str(out))
+    r = json.loads(out.read_text())
+    src = "hil.lab.bench_simulate"
+    return [
+        Row(f"hil simulate danish_seine ({r['cycle_s']:,.0f} s), wall (target < 20 s)",
+            r["wall_s_median"], "s", "target", r["target_wall_s"], source=src),
+        Row(f"hil simulate, cost per step ({r['real_time_factor']:,.0f}× real time)",
+            r["us_per_step"], "µs", "empty Python loop iteration",
+            r["empty_loop_s"] / r["steps"] * 1e6, source=src),
+    ]
+
+
+_MODEL_LINE = re.compile(r"^\| (.+?) \| ([\d.]+) \| ([\d.]+)% \| (\d+) \|$")
+
+
+def model_speed(quick: bool, work: Path) -> list[Row | Skipped]:
+    """Bench model µs per 1 ms tick, i.e. the CPU share it takes at 1 kHz."""
+    rows: list[Row | Skipped] = []
+    for line in _run("bench_model_speed", "--ticks", "500" if quick else "3000").splitlines():
+        m = _MODEL_LINE.match(line.strip())
+        if m and "anchor" not in m.group(1):
+            rows.append(Row(f"bench model per 1 ms tick: {m.group(1)}", float(m.group(2)), "µs",
+                            "tick", 1000.0, source="hil.lab.bench_model_speed"))
+    return rows
+
+
+# bench_replay's report lines (it writes no JSON)
+_REPLAY = {
+    "reader": re.compile(r"LogReader iteration\s+([\d.]+) s\s+([\d,]+) frames/s"),
+    "check": re.compile(r"replay check\s+([\d.]+) s\s+([\d,]+) frames/s"),
+    "rtf": re.compile(r"check real-time factor\s+([\d.]+)×"),
+    "play": re.compile(r"timing error µs: p50 ([\d.]+)\s+p99 ([\d.]+)"),
+}
+REPLAY_FULL_S = 60.0   # trace length in full mode: the script's 600 s default takes ~15 min
+# a short cycle: hil sil --duration still simulates the reference over the whole cycle, which
+# for danish_seine (45,000 s at the 1 ms tick) alone takes minutes
+REPLAY_CYCLE = "maneuver_120s"
+
+
+def replay(quick: bool, work: Path) -> list[Row | Skipped]:
+    """replay check frames/s against python-can's LogReader, and 1× playback timing error."""
+    length = ["--quick"] if quick else ["--duration", f"{REPLAY_FULL_S:g}"]
+    text = _run("bench_replay", "--cycle", REPLAY_CYCLE, *length)
+    found = {k: rx.search(text) for k, rx in _REPLAY.items()}
+    src = "hil.lab.bench_replay"
+    rows: list[Row | Skipped] = []
+    if found["reader"] and found["check"]:
+        fps = lambda m: float(m.group(2).replace(",", ""))  # noqa: E731
+        rows.append(Row("replay check throughput (target ≥ 0.33 of LogReader)",
+                        fps(found["check"]) / 1e3, "kframes/s", "python-can LogReader iterating",
+                        fps(found["reader"]) / 1e3, source=src))
+    if found["rtf"]:
+        rows.append(Row("replay check real-time factor (target ≥ 100×)",
+                        float(found["rtf"].group(1)), "×", "target", 100.0, source=src))
+    if found["play"]:
+        rows.append(Row("replay play at 1×, timing error p99 (target < 1 ms)",
+                        float(found["play"].group(2)), "µs", "target", 1000.0, source=src))
+    return rows or [Skipped(src, "output not understood")]
+
+
+def lockstep(quick: bool, work: Path) -> list[Row | Skipped]:
+    """hil sil's real-time factor, and the emulator's and the host tick's cost per tick."""
+    from hil.lab.bench_lockstep import measure   # imports the runtime: only when asked for
+
+    return measure(quick, work)
+
 
 BENCHMARKS = {
-    "timing": scripts.timing,
-    "codec": scripts.codec,
-    "simulate": scripts.simulate,
-    "model": scripts.model_speed,
-    "replay": scripts.replay,
-    "sil": lockstep.measure,
+    "timing": timing,
+    "codec": codec,
+    "simulate": simulate,
+    "model": model_speed,
+    "replay": replay,
+    "sil": lockstep,
 }
 
 

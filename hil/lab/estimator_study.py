@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Which dω/dt estimator for eq. 39: the loop-delay study of issue 3.
 
 Two views of the same loop, side by side:
@@ -30,7 +29,7 @@ with q' = ∂Qp/∂ω at the operating point. For the model form T_m enters TL w
 through the delayed, filtered derivative — an inner loop of gain (k·Jt − Jb)/Jb that becomes
 unstable with delay when k·Jt > 2·Jb.
 
-Usage: tools/estimator_study.py [--cycle maneuver_120s] [--jobs 2] [--json FILE] [--quick]
+Usage: python -m hil.lab.estimator_study [--cycle maneuver_120s] [--jobs 2] [--json FILE] [--quick]
 """
 
 from __future__ import annotations
@@ -48,27 +47,14 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from hil.bench.emulator import Emulator  # noqa: E402
-from hil.bench.model import BenchModel  # noqa: E402
-from hil.compare import compare  # noqa: E402
-from hil.host.tick import HostTick  # noqa: E402
-from hil.plant import ShipPlant  # noqa: E402
-from hil.session import Session, open_session  # noqa: E402
-from hil.sil import run_sil  # noqa: E402
-from hil.units import rpm_to_rad_s  # noqa: E402
-
-try:   # the reference's one definition; it moved from hil.commands.sil to hil.compare
-    from hil.compare import reference_run as _reference_run
-
-    def reference(session: Session, settings, emulator):
-        return _reference_run(session.plant, session.cycle, settings, session.bench)
-except ImportError:  # pragma: no cover - the older layout
-    from hil.commands.sil import reference_run as _reference_run
-
-    def reference(session: Session, settings, emulator):
-        return _reference_run(session.plant, session.cycle, settings, emulator)
+from hil.bench.emulator import Emulator
+from hil.bench.model import BenchModel
+from hil.compare import compare, reference_run
+from hil.host.tick import HostTick
+from hil.plant import ShipPlant
+from hil.session import Session, open_session
+from hil.sil import run_sil
+from hil.units import rpm_to_rad_s
 
 ESTIMATORS = ("model", "derivative")
 DELAYS = (1, 2, 3, 4, 5)                       # total loop delay, ticks (extra_delay + 1)
@@ -228,7 +214,7 @@ def run_case(session: Session, extra_delay: int, duration: float | None = None) 
     cols = result.signals.as_dict()
     running = cols["mode"] == 2   # RUN
     run = {name: v[running] for name, v in cols.items()}
-    ref = reference(session, settings, emulator).as_dict()
+    ref = reference_run(session.plant, session.cycle, settings, session.bench).as_dict()
     cmp = compare(ref, run, session.plant.propulsion.rated_speed_rpm, t_end=host.duration)
     tl = run["tl_ref_Nm"]
     dtl = np.diff(tl)
@@ -373,7 +359,8 @@ def print_sim(rows: list[dict]) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 epilog="example: tools/estimator_study.py --jobs 2 --json runs/estimators.json")
+                                 epilog="example: python -m hil.lab.estimator_study --jobs 2 "
+                                        "--json runs/estimators.json")
     ap.add_argument("--cycle", default="maneuver_120s")
     ap.add_argument("--jobs", type=int, default=1, help="parallel SIL runs")
     ap.add_argument("--quick", action="store_true", help="only the first 30 s of the cycle (no fault events)")

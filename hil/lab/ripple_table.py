@@ -1,9 +1,9 @@
-#!/usr/bin/env python3
 """Torque ripple of the bench drive, healthy and with open phases, as a README table.
 
 At rated speed, steady state, torque mode on an ideal dynamometer (constant speed), averaged
 VSI unless said. Reconfigured cases run at the torque the eq. 32 references give at the current
-limit (the derating). Usage: tools/ripple_table.py [--profile profiles/bench.yaml] [--switching]
+limit (the derating).
+Usage: python -m hil.lab.ripple_table [--profile profiles/bench.yaml] [--switching]
 """
 
 from __future__ import annotations
@@ -11,20 +11,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from hil.bench.model import BenchModel  # noqa: E402
-from hil.bench.profile import load_bench  # noqa: E402
-from hil.machines.ripple import torque_ripple  # noqa: E402
+from hil.bench.model import BenchModel
+from hil.bench.profile import load_bench
+from hil.machines.ripple import torque_ripple
 
 
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", default=None)
     ap.add_argument("--switching", action="store_true", help="add the switching-VSI rows")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     p = load_bench(args.profile)
     bench = BenchModel(p, 1e-3)
     d = bench.drive
@@ -52,4 +49,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

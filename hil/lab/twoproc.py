@@ -1,7 +1,6 @@
-#!/usr/bin/env python3
 """``hil bench`` and ``hil run`` as two processes on one bus at full speed, measured.
 
-  tools/netns run -- .venv/bin/python tools/twoproc.py [--duration S] [--json FILE]
+  tools/netns run -- .venv/bin/python -m hil.lab.twoproc [--duration S] [--json FILE]
 
 (Started outside a private namespace, it re-runs itself through tools/netns: the bus is python-
 can's udp_multicast on 239.74.163.2, which must never leave loopback.) Steps:
@@ -42,12 +41,12 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from hil.profiles import profiles_dir
+
+ROOT = Path(__file__).resolve().parents[2]   # the checkout: tools/netns, runs/
 
 BUS = "udp_multicast:239.74.163.2"   # python-can's DEFAULT_GROUP_IPv4; see tools/netns
 NETNS = ROOT / "tools" / "netns"
-DBC = ROOT / "drivers" / "bench.dbc"
 # ``hil bench`` asks for no real-time treatment itself (its garbage collector stays on: 0.6-4 ms
 # pauses, DESIGN.md); --bench-rt starts it through this, which asks for what ``hil run`` gets
 # (SCHED_FIFO, mlockall, frozen and disabled gc) once the imports are done.
@@ -55,7 +54,6 @@ BENCH_RT = ("import sys; from hil.cli import main; import hil.commands.bench; "
             "from hil.host.rt import request_realtime; "
             "print('twoproc: emulator', request_realtime(priority=int(sys.argv[1])), flush=True); "
             "sys.exit(main(sys.argv[2:]))")
-HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB, ESTOP = 0x080, 0x180, 0x181, 0x190, 0x010
 MODE_RUN = 2                          # hil.host.supervisor.Mode.RUN, the "mode" column
 COMPUTE_BUDGET = 0.20                 # issue 5: tick compute p99 under 20 % of the period
 SPEED_LIMIT_PCT = 1.0                 # issue 5: shaft within 1 % of rated speed of hil sil
@@ -100,7 +98,7 @@ def stop(proc: subprocess.Popen, sig=signal.SIGINT, grace: float = 10.0) -> int:
 def host_profile_copy(out: Path, rate: float | None, link_timeout_ticks: int | None) -> Path:
     """profiles/host.yaml with another rate_hz and/or link timeout (the rest as shipped)."""
     import yaml
-    data = yaml.safe_load((ROOT / "profiles" / "host.yaml").read_text())
+    data = yaml.safe_load((profiles_dir() / "host.yaml").read_text())
     if rate:
         data["rate_hz"] = rate
     if link_timeout_ticks:
@@ -141,10 +139,13 @@ def read_log(path: Path) -> LogFigures:
     and are not counted as lost.
     """
     import can
-    import cantools
 
-    db = cantools.database.load_file(str(DBC))
-    msg = {i: db.get_message_by_frame_id(i) for i in (HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB)}
+    from drivers.dbc import load_protocol
+
+    protocol = load_protocol()        # cantools' own decoding of the bench DBC, not the codec
+    HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB, ESTOP = (protocol.frame(name).frame_id for name in (
+        "HOST_CMD", "DRIVE_FB", "DRIVE_FB2", "LOAD_FB", "ESTOP"))
+    msg = {i: protocol.by_id(i).message for i in (HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB)}
     f = LogFigures()
     n = -1                            # index of the last HOST_CMD seen (= the host's tick)
     answered: dict[int, set] = {}
@@ -357,7 +358,7 @@ def _rate(a: argparse.Namespace) -> float:
     if a.rate:
         return a.rate
     import yaml
-    return float(yaml.safe_load((ROOT / "profiles" / "host.yaml").read_text())["rate_hz"])
+    return float(yaml.safe_load((profiles_dir() / "host.yaml").read_text())["rate_hz"])
 
 
 def report(r: Outcome, a: argparse.Namespace) -> None:
@@ -429,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=None, help="write the figures here")
     a = p.parse_args(argv)
     if not inside_netns():
-        os.execv(str(NETNS), [str(NETNS), "run", "--", sys.executable, str(Path(__file__).resolve()),
+        os.execv(str(NETNS), [str(NETNS), "run", "--", sys.executable, "-m", "hil.lab.twoproc",
                               *(argv if argv is not None else sys.argv[1:])])
     if a.kill_bench_after is not None or a.interrupt_host_after is not None:
         a.no_sil = True

@@ -1,4 +1,4 @@
-"""A babbling node on the bench bus (tools/babble.py): the host keeps its ticks, counts what it
+"""A babbling node on the bench bus (hil.lab.babble): the host keeps its ticks, counts what it
 rejected and uses no frame its reception rules reject (DESIGN.md "Reception rules").
 
 The rates: a 1 Mbit/s bus carries at most 1e6 / 135 = 7,407 8-byte standard frames per second
@@ -20,13 +20,13 @@ import random
 
 import pytest
 
-import babble
 import fault_matrix as fm
 from drivers.bench_node import BenchNode
 from drivers.bus import open_bus
 from drivers.host import HostDrivers
 from drivers.receiver import Verdict
 from hil.host.tick import host_drivers
+from hil.lab import babble
 
 TICK_FLOOD = 7
 
@@ -192,7 +192,7 @@ def test_random_frames_with_a_good_crc_pass_the_echo_rule_at_its_combinatorial_r
 # one_run's 62 s limit under the flood), 100 ticks (0.5 s) before a controller counts as lost
 # (the guest stalls).
 # The flood is 1,000 frames/s, 5 per 5 ms tick, half on the consumed IDs: 1,000 garbage frames
-# on them in the 2 s run. E2E profile 1 alone takes one in ~11,000. `tools/babble.py --residual
+# on them in the 2 s run. E2E profile 1 alone takes one in ~11,000. `hil.lab.babble --residual
 # --rate 200 --link-timeout-ticks 100 --seconds 120 --per-tick 8` (lockstep, frames whose CRC is
 # set right) measured what the other rules leave: with the echo rules only, 8 of 25,848 (one
 # random frame in ~830,000; the test failed one CI run so); with the plausibility rules too, 1 of

@@ -1,5 +1,5 @@
 """``hil bench`` and ``hil run`` as two processes at 1 kHz on python-can's udp_multicast bus, in
-a private loopback-only network namespace (tools/netns), through tools/twoproc.py: a short run,
+a private loopback-only network namespace (tools/netns), through hil/lab/twoproc.py: a short run,
 the emulator killed mid-run, Ctrl-C on the host (issue 5).
 
 The expectations are the protocol's and the supervisor's rules (DESIGN.md): one HOST_CMD per
@@ -11,7 +11,7 @@ frame log read with cantools and the DBC, not from the host's own counters.
 These runs share the machine with whatever else runs, and this VM's stalls of several ms (up
 to 32 ms under SCHED_FIFO, measured) make the shipped 3-tick (3 ms) timeout and 20 ms emulator
 watchdog fail a run now and then for reasons not under test. The runs here allow 50 ticks and
-give the emulator a 200 ms watchdog (tools/twoproc.py measures the shipped settings).
+give the emulator a 200 ms watchdog (hil/lab/twoproc.py measures the shipped settings).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 NETNS = ROOT / "tools" / "netns"
-TWOPROC = ROOT / "tools" / "twoproc.py"
+TWOPROC = ["-m", "hil.lab.twoproc"]
 RATE_HZ = 1000                         # profiles/host.yaml, the shipped rate
 TOLERANT = ["--link-timeout-ticks", "50", "--watchdog-ms", "200"]
 
@@ -58,9 +58,9 @@ def netns():
 
 
 def twoproc(tmp_path: Path, *args: str) -> dict:
-    """Run tools/twoproc.py in a fresh namespace; its figures (the --json file)."""
+    """Run hil/lab/twoproc.py in a fresh namespace; its figures (the --json file)."""
     out, figures = tmp_path / "twoproc", tmp_path / "twoproc.json"
-    done = subprocess.run([str(NETNS), "run", "--", sys.executable, str(TWOPROC), "--no-sil",
+    done = subprocess.run([str(NETNS), "run", "--", sys.executable, *TWOPROC, "--no-sil",
                            "--mechanical", "--out", str(out), "--json", str(figures), *args],
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert figures.exists(), done.stdout + done.stderr

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import BinaryIO, Sequence
 
-from debian_uml import UmlKernel
+from .debian_uml import UmlKernel
 
 HERE = Path(__file__).resolve().parent
 TIMED_OUT = 124  # the exit status of coreutils' timeout(1)
