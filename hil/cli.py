@@ -26,6 +26,7 @@ COMMANDS = (
     "propeller",
     "resistance",
     "busload",
+    "lab",
 )
 
 

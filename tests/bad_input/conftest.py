@@ -28,7 +28,7 @@ def hil_fails(capsys, argv: list[str], *words: str) -> str:
     # argparse prints "usage: …" then "hil …: error: …"; ours prints exactly one line
     assert last.startswith("hil"), f"no error line: {err!r}"
     assert "Traceback" not in err
-    if not last.split(":", 1)[0].endswith("error"):
+    if ": error: " not in last:
         assert len(lines) == 1, f"more than one line: {err!r}"
     low = last.lower()
     for w in words:
