@@ -24,7 +24,7 @@ def test_runs_the_module_with_its_arguments(tmp_path, monkeypatch):
 
 
 def test_offers_every_module_of_the_package():
-    files = {p.stem for p in Path(hil.lab.__file__).parent.glob("*.py")} - {"__init__"}
+    files = {p.stem for p in Path(hil.lab.__file__).parent.glob("*.py") if p.stem[0] != "_"}
     assert files and set(lab_modules()) == files
 
 

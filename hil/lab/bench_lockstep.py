@@ -22,7 +22,7 @@ import numpy as np
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
 from hil.host.timing import nearest_rank
-from hil.lab.benchmarks import Row, Skipped, text_table
+from hil.lab._rows import Row, Skipped, text_table
 from hil.session import open_session
 from hil.sil import run_sil
 
