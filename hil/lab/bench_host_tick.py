@@ -7,9 +7,9 @@ load change on the machine hits both. Each worker also hashes every frame the ho
 every signals row: equal digests mean the two trees send the same bits.
 
 The baseline tree is ``git archive <rev>`` in a temporary directory, put first on PYTHONPATH
-(the venv's editable install points at this tree). A worker runs this file by its path (``python -P``,
-not ``-m hil.lab...``), so that its ``hil`` is the one PYTHONPATH names (a baseline may have no
-``hil.lab``); the file imports nothing but the standard library until the worker runs.
+(the venv's editable install points at this tree). A worker runs this file by its path
+(``python -P``, not ``-m hil.lab...``), so that its ``hil`` is the one PYTHONPATH names (a
+baseline may have no ``hil.lab``); the file imports only the standard library until then.
 
     .venv/bin/python -m hil.lab.bench_host_tick                     # baseline HEAD, 20 s trace
     .venv/bin/python -m hil.lab.bench_host_tick --baseline f41f8e2   # before the issue-7 speed-up
