@@ -1,4 +1,6 @@
-"""One benchmark figure beside the anchor it is read against, and the table they make."""
+"""One benchmark figure beside the anchor it is read against, and the table they make (shared by
+hil.lab.benchmarks and hil.lab.bench_lockstep; a module of its own so that both see one Row
+class whichever of them runs as ``__main__``)."""
 
 from __future__ import annotations
 
