@@ -20,6 +20,15 @@ def versions() -> dict:
     return out
 
 
+def trace_record(recorder) -> dict | None:
+    """What a run wrote to its frames file, for ``manifest(..., trace=...)`` once the recorder
+    is closed (None: no recorder); replay check compares a trace with it."""
+    if recorder is None:
+        return None
+    return {"file": recorder.path.name, "frames": recorder.count,
+            "bytes": recorder.path.stat().st_size}
+
+
 def manifest(session, command: str, host, **extra) -> dict:
     """The manifest of a run of ``command`` with ``session``; ``host`` is its HostTick."""
     return {

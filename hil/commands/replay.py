@@ -15,7 +15,8 @@ EPILOG = """examples:
   hil replay live runs/sil/frames.blf                (in-process emulator)
   hil replay live runs/sil/frames.blf --bus socketcan:vcan0
   hil replay export runs/sil/frames.blf --to frames.csv
-exit status: check 0 identical, 1 different; live 0 no divergence, 1 diverged; 2 bad input"""
+exit status: check 0 identical, 1 different, 3 incomplete trace; live 0 no divergence,
+  1 diverged; 2 bad input"""
 
 
 def add_parser(sub) -> None:
@@ -28,8 +29,13 @@ def add_parser(sub) -> None:
                          epilog="example: hil replay check runs/sil/frames.blf",
                          description="Rebuild the host from the run's manifest, feed it the "
                                      "frames it drained and compare each recomputed frame with "
-                                     "the recorded one. Exit 0 identical, 1 different, 2 bad input.")
+                                     "the recorded one. Exit 0 identical, 1 different, 2 bad "
+                                     "input, 3 the trace is not the whole run (cut short, "
+                                     "unreadable tail, bad timestamp, files of two runs).")
     _trace_args(c)
+    c.add_argument("--allow-partial", action="store_true",
+                   help="check an incomplete trace as far as it goes and say how much that was "
+                        "(exit 0/1 on that part)")
     c.add_argument("--order", choices=("auto", "recorded", "bus"), default="auto",
                    help="recorded: the host's own log (direction kept); bus: a recorder's log "
                         "(direction from the DBC, answers paired by TickEcho); auto: guess")
@@ -104,9 +110,10 @@ def run_check(args) -> int:
     from hil.replay.check import check
     overrides = {k: getattr(args, k) for k in ("ship", "bench", "host", "cycle", "scenario")}
     with _progress("replay check", args.trace) as update:
-        res = check(args.trace, args.manifest, overrides, args.order, progress=update)
+        res = check(args.trace, args.manifest, overrides, args.order, progress=update,
+                    allow_partial=args.allow_partial)
     print("\n".join(res.lines()))
-    return 0 if res.identical else 1
+    return res.status
 
 
 def _selection(args):

@@ -11,7 +11,7 @@ from hil.cli import add_session_arguments
 from hil.compare import compare, reference_run
 from hil.figures import overlay_figure, time_figures
 from hil.host.tick import HostTick
-from hil.manifest import manifest
+from hil.manifest import manifest, trace_record
 from hil.progress import progress_bar
 from hil.record import FrameRecorder
 from hil.results import run_directory, write_json
@@ -54,8 +54,8 @@ def run(args) -> int:
                            args.estimator, args.duration, args.mechanical)
     out = args.out or Path("runs") / f"sil-{session.cycle.name}"
     run_directory(out)
-    result, wall = sil_run(session, args, out)
-    summary = write_outputs(result, session, out, wall, args)
+    result, wall, trace = sil_run(session, args, out)
+    summary = write_outputs(result, session, out, wall, args, trace)
     if not args.no_figures:
         write_report(out)
     c, host = summary["comparison"], result.host
@@ -82,10 +82,10 @@ def sil_run(session, args, out):
     finally:
         if recorder is not None:
             recorder.close()
-    return result, time.perf_counter() - t0
+    return result, time.perf_counter() - t0, trace_record(recorder)
 
 
-def write_outputs(result, session, out, wall, args) -> dict:
+def write_outputs(result, session, out, wall, args, trace=None) -> dict:
     plant, cycle, scenario, settings = session.plant, session.cycle, session.scenario, session.settings
     table = result.signals
     table.write_csv(out / "signals.csv")
@@ -108,7 +108,7 @@ def write_outputs(result, session, out, wall, args) -> dict:
         "frame_counts": {v.name: n for v, n in result.host.drivers.receiver.counts.items()},
     }
     write_json(out / "summary.json", summary)
-    write_json(out / "manifest.json", manifest(session, "sil", result.host))
+    write_json(out / "manifest.json", manifest(session, "sil", result.host, trace=trace))
     if not args.no_figures:
         events = scenario.markers()
         time_figures(cols_run, out, torque_base=plant.rated_torque, title="sil", events=events)

@@ -16,6 +16,9 @@ The timestamp: python-can computes the exact decimal t·10⁻⁹ (or t·10⁻⁵
 a float. For an integer t < 2⁵³ the float ``t / 1e9`` is that same value: t and 10⁹ are exact
 floats and IEEE division rounds the exact quotient once. Larger t (over 104 days in ns) go to
 python-can's parser.
+
+The reader counts the objects it has read whole (``objects``), so a file can be compared with
+the object count its header states (:mod:`hil.replay.source`).
 """
 
 from __future__ import annotations
@@ -46,6 +49,10 @@ _LEAN = set(can.Message.__slots__) - {"__weakref__"} == _MESSAGE_SLOTS
 
 class LeanBLFReader(_blf.BLFReader):
     """``can.BLFReader`` with a lean path for classic frames (see the module docstring)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.objects: int | None = 0 if _LEAN else None   # objects read whole so far
 
     def _parse_data(self, data: bytes) -> Iterator[can.Message]:
         if not _LEAN:
@@ -92,8 +99,10 @@ class LeanBLFReader(_blf.BLFReader):
                 m.data = bytearray() if remote else \
                     bytearray(payload if dlc == 8 else payload[:dlc])
                 m.dlc = dlc
+                self.objects += 1
                 yield m
             else:                                    # python-can parses this one object
+                self.objects += 1
                 try:
                     yield from parse_one(data[pos:next_pos])
                 finally:

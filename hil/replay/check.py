@@ -7,6 +7,11 @@ request given back at the tick it was consumed. The first tick whose recomputed 
 from the recorded ones (ID, payload or count) ends the check; the report names the signals that
 differ and by how much, and a likely cause: ``config`` (a profile other than the recorded one),
 ``version`` (code or library versions other than the recorded ones) or else ``model change``.
+
+A trace that is not the whole run (shorter than its header says, an unreadable tail, a bad
+timestamp, a manifest of another run: :mod:`hil.replay.source`, :mod:`hil.replay.runinfo`) is
+``incomplete``: not checked when that is known before reading, and not called identical after;
+``allow_partial`` checks what is there and says how much it was.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from hil.replay.source import TraceCounts, open_trace, with_progress
 from hil.replay.ticks import GroupStats, Wire, group_ticks
 
 CONFIG, VERSION, MODEL = "config", "version", "model change"
+INCOMPLETE = 3                # exit status of an incomplete trace (0 identical, 1 different)
 
 
 @dataclass(frozen=True)
@@ -58,7 +64,7 @@ class Cause:
 @dataclass
 class CheckResult:
     trace: Path
-    identical: bool = True
+    identical: bool = True        # every frame compared was equal (False: see first, incomplete)
     ticks: int = 0                # host ticks stepped
     compared: int = 0             # frames compared
     first: Difference | None = None
@@ -71,6 +77,16 @@ class CheckResult:
     recorded_mode: str = ""
     wall_s: float = 0.0
     trace_s: float = 0.0          # trace time covered (ticks · dt)
+    incomplete: str = ""          # why the trace is not the whole run ("" when nothing says so)
+    partial: bool = False         # checked anyway, as far as the trace goes
+    total: int | None = None      # frames the whole trace holds, when the file or manifest says
+
+    @property
+    def status(self) -> int:
+        """``hil replay check``'s exit status: 0 identical, 1 different, 3 incomplete."""
+        if self.incomplete and not self.partial:
+            return INCOMPLETE
+        return 0 if self.identical else 1
 
     @property
     def speed(self) -> float:
@@ -79,9 +95,14 @@ class CheckResult:
 
     def lines(self) -> list[str]:
         g = self.groups
+        if self.status == INCOMPLETE:
+            return [f"{self.trace}: incomplete: {self.incomplete} "
+                    f"(--allow-partial checks what is there)"]
         head = (f"identical: {self.compared:,} frames over {self.ticks:,} ticks"
                 if self.identical else f"different at tick {self.first.tick}")
         out = [f"{self.trace}: {head} ({self.speed:,.0f}× real time)"]
+        if self.incomplete:
+            out.append(f"  partial: {self._how_much()}; incomplete: {self.incomplete}")
         if not self.identical:
             d = self.first
             out.append(f"  at t = {d.t_s:.6f} s: {d.what}")
@@ -93,7 +114,7 @@ class CheckResult:
         elif self.cause is not None and self.cause.details:
             out.append("  identical despite: " + "; ".join(self.cause.details))
         out += [f"  {x}" for x in g.lines()]
-        out += [f"  trace: {x}" for x in self.counts.lines()]
+        out += [f"  trace: {x}" for x in self.counts.odd_lines()]
         if self.reception:
             odd = {k: v for k, v in self.reception.items() if k != "good" and v}
             if odd:
@@ -102,9 +123,18 @@ class CheckResult:
         return out
 
 
+    def _how_much(self) -> str:
+        if not self.identical:
+            return "the difference is in the part there is"
+        n = self.counts.frames
+        if not self.total:
+            return f"checked the first {n:,} frames (how many the run wrote is not known)"
+        return f"checked the first {n:,} of {self.total:,} frames ({100 * n // self.total} %)"
+
+
 def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict | None = None,
           order: str = "auto", progress: Callable[[int, int], None] | None = None,
-          info: RunInfo | None = None) -> CheckResult:
+          info: RunInfo | None = None, allow_partial: bool = False) -> CheckResult:
     """Replay ``trace`` through a rebuilt host tick and compare (see the module docstring).
 
     :raises TraceError: the file is not a readable trace
@@ -120,7 +150,13 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     wire = Wire(host.drivers.mapping)
     stops = info.stop_requests()
     res = CheckResult(trace, groups=GroupStats(), counts=src.counts,
-                      recorded_mode=str(info.manifest.get("final_mode", "")))
+                      recorded_mode=str(info.manifest.get("final_mode", "")),
+                      incomplete=src.counts.incomplete or info.disagreement(trace, src.size),
+                      partial=allow_partial, total=src.counts.expected)
+    if res.incomplete and not allow_partial:
+        src.close()
+        res.identical = False
+        return res
     frames = with_progress(src, progress) if progress is not None else iter(src)
     t0 = time.perf_counter()
     step, compared, ticks = host.step, 0, 0
@@ -151,6 +187,12 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
         src.close()
         res.wall_s = time.perf_counter() - t0
     res.ticks, res.compared = ticks, compared
+    own_order = res.groups.order == "recorded"     # the host's: all it wrote, or not
+    if res.identical and not res.incomplete:
+        res.incomplete = src.counts.incomplete or \
+            (info.count_disagreement(src.counts.frames) if own_order else "")
+    if own_order:
+        res.total = res.total or info.recorded_frames
     res.trace_s = ticks * info.dt
     res.final_mode = host.mode.name
     res.reception = {v.value: n for v, n in host.drivers.receiver.counts.items()}

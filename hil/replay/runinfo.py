@@ -1,13 +1,24 @@
-"""The manifest next to a trace, and the session it rebuilds (with profile overrides)."""
+"""The manifest next to a trace, and the session it rebuilds (with profile overrides).
+
+It also says whether a trace and a manifest are files of one run. A run records in its manifest,
+once the frames file is closed, what it wrote (``"trace": {"file", "frames", "bytes"}``, or
+``null`` for a run that wrote none), and ``"complete": false`` until the run has ended. The run's
+own file beside its manifest must have the recorded size; a trace in the host's order (the run's
+own file, or a conversion of it) must hold the recorded number of frames. A manifest without
+these keys (an older run) is taken at its word.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 
 from hil.errors import ConfigError
+from hil.host.config import EmulationFile
 from hil.manifest import versions
 from hil.profiles import resolve
 from hil.session import Session, session_from_manifest
@@ -16,6 +27,7 @@ OVERRIDABLE = {"ship": "", "bench": "", "host": "", "cycle": "cycles", "scenario
 STOP_PREFIX = "stop requested: "
 # versions whose change can change a recomputed frame (the platform is reported, not blamed)
 _VERSION_KEYS = ("hil", "python", "python-can", "cantools", "numpy", "scipy")
+_ESTIMATORS = typing.get_args(typing.get_type_hints(EmulationFile)["estimator"])
 
 
 def manifest_path(trace: Path, manifest: Path | None) -> Path:
@@ -32,7 +44,42 @@ def load_manifest(path: Path) -> dict:
         raise ConfigError(path, None, f"not a JSON run manifest: {exc}") from None
     if not isinstance(data, dict) or "sources" not in data:
         raise ConfigError(path, "sources", "not a run manifest of this program")
+    for key, kind in (("sources", dict), ("options", dict), ("events", list)):
+        if not isinstance(data.get(key, kind()), kind):
+            raise ConfigError(path, key, f"expected a {'mapping' if kind is dict else 'list'}, "
+                                         f"got {type(data[key]).__name__}")
+    _check_options(data.get("options", {}), path)
+    _check_trace_record(data, path)
     return data
+
+
+def _check_options(options: dict, path: Path) -> None:
+    """The run options a replay rebuilds the host with (the command line's choices)."""
+    est = options.get("estimator")
+    if est is not None and est not in _ESTIMATORS:
+        raise ConfigError(path, "options.estimator",
+                          f"unknown estimator {est!r} (expected one of: {', '.join(_ESTIMATORS)})")
+    d = options.get("duration")
+    if d is not None and not (isinstance(d, (int, float)) and not isinstance(d, bool)
+                              and math.isfinite(d) and d > 0):
+        raise ConfigError(path, "options.duration", f"expected seconds > 0 or null, got {d!r}")
+    for key in ("mechanical", "inject"):
+        if not isinstance(options.get(key, False), bool):
+            raise ConfigError(path, f"options.{key}", f"expected true or false, "
+                                                      f"got {options[key]!r}")
+
+
+def _check_trace_record(data: dict, path: Path) -> None:
+    if not isinstance(data.get("complete", True), bool):
+        raise ConfigError(path, "complete", f"expected true or false, got {data['complete']!r}")
+    rec = data.get("trace")
+    if rec is None:
+        return
+    ok = isinstance(rec, dict) and isinstance(rec.get("file"), str) and all(
+        isinstance(rec.get(k), int) and not isinstance(rec.get(k), bool) and rec[k] >= 0
+        for k in ("frames", "bytes"))
+    if not ok:
+        raise ConfigError(path, "trace", f"expected {{file, frames, bytes}} or null, got {rec!r}")
 
 
 def _source(path: Path) -> dict:
@@ -46,6 +93,46 @@ class RunInfo:
     where: Path
     session: Session
     overridden: tuple[str, ...]          # profile kinds taken from the command line
+
+    @property
+    def recorded_frames(self) -> int | None:
+        """Frames the run wrote to its trace, when its manifest says."""
+        rec = self.manifest.get("trace")
+        return rec["frames"] if rec else None
+
+    def disagreement(self, trace: Path, size: int) -> str:
+        """Why ``trace`` (``size`` bytes) and this manifest are not one run's files, before
+        reading it ("" when nothing says so; see the module docstring)."""
+        name = self.where.name
+        if self.manifest.get("complete") is False:
+            return f"{name} was never completed: its run did not end (crashed, or still running)"
+        if "trace" not in self.manifest or not self._beside(trace):
+            return ""
+        rec = self.manifest["trace"]
+        if rec is None:
+            return f"{name} is of a run that wrote no frames (this file is another run's)"
+        if trace.name != rec["file"] or size == rec["bytes"]:
+            return ""
+        if size < rec["bytes"]:
+            return f"{size:,} of the {rec['bytes']:,} bytes its run wrote ({name}): cut short"
+        return f"{size:,} bytes, its run wrote {rec['bytes']:,} ({name}): another run's frames?"
+
+    def count_disagreement(self, frames: int) -> str:
+        """Why a trace in the host's order, read to its end with ``frames`` frames, is not all
+        the run wrote ("" when it is, or the manifest does not say)."""
+        n = self.recorded_frames
+        if n is None or frames == n:
+            return ""
+        if frames < n:
+            return f"{frames:,} of the {n:,} frames its run wrote ({self.where.name})"
+        return (f"{frames:,} frames, its run wrote {n:,} ({self.where.name}): "
+                f"frames of another run?")
+
+    def _beside(self, trace: Path) -> bool:
+        try:
+            return trace.parent.resolve() == self.where.parent.resolve()
+        except OSError:
+            return False
 
     @property
     def duration(self) -> float | None:

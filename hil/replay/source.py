@@ -4,14 +4,21 @@
 python-can reads — ``.gz`` of one included — and its first frame can be read) and raises a
 one-line :class:`~hil.errors.TraceError` otherwise. Iterating a :class:`Trace` then yields
 ``can.Message`` objects in file order and counts what a replay should know about the file
-itself: frames whose timestamp goes back in time, error/remote/FD/extended frames, and a tail
-that cannot be parsed (a truncated last line or container ends the iteration; it is counted and
-reported, not raised).
+itself: frames whose timestamp goes back in time, error/remote/FD/extended frames.
+
+It also says whether the frames read are the whole trace, as far as the file can tell
+(``counts.incomplete``, empty when nothing says otherwise): a BLF shorter than its header says
+(bytes, then objects), an ASC without its closing ``End TriggerBlock``, a tail that cannot be
+parsed (a truncated line, gzip stream or container), a timestamp that is not a finite number or
+goes back by more than :data:`BACK_TOLERANCE_S`. Reading stops at the first bad frame; what came
+before it is still yielded, so a caller can check that part and say how much it was.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import sys
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +33,11 @@ from hil.replay.blf import LeanBLFReader
 # what each kind of odd frame is called in reports
 ERROR, REMOTE, FD, EXTENDED = "error frames", "remote frames", "FD frames", "extended-ID frames"
 OUT_OF_ORDER = "timestamps back in time"
-UNREADABLE = "unreadable tail"
+# The host's own recording stamps a drained frame when it arrived and a command when it was sent,
+# so a frame drained after a command can be older than it by that tick's work and any stall.
+# A second back is no stall: the frames that follow are of another recording.
+BACK_TOLERANCE_S = 1.0
+_ASC_END = b"end triggerblock"       # the last line of an ASC file (python-can's and Vector's)
 
 
 def trace_format(path: Path) -> str:
@@ -48,13 +59,14 @@ class TraceCounts:
 
     frames: int = 0
     odd: Counter = field(default_factory=Counter)
-    unreadable: str = ""          # why reading stopped early ("" when the file was read to its end)
+    expected: int | None = None   # frames the file's own header counts (None: it does not say)
+    incomplete: str = ""          # why the frames read are not the whole trace ("" if nothing says)
+
+    def odd_lines(self) -> list[str]:
+        return [f"{n:,} {what}" for what, n in sorted(self.odd.items()) if n]
 
     def lines(self) -> list[str]:
-        out = [f"{n:,} {what}" for what, n in sorted(self.odd.items()) if n]
-        if self.unreadable:
-            out.append(f"{UNREADABLE} after frame {self.frames:,}: {self.unreadable}")
-        return out
+        return self.odd_lines() + ([f"incomplete: {self.incomplete}"] if self.incomplete else [])
 
 
 class Trace:
@@ -68,6 +80,7 @@ class Trace:
         self.size = self.path.stat().st_size
         self.counts = TraceCounts()
         self._reader = self._open()
+        self.counts.expected, self.counts.incomplete = self._header_claims()
         self._it = iter(self._reader)
         self._first = self._read_first()
 
@@ -78,6 +91,21 @@ class Trace:
             return can.LogReader(str(self.path))
         except Exception as exc:  # each reader raises its own kinds on a bad header
             raise TraceError(f"{self.path}: not a {self.format} trace: {_first_line(exc)}") from None
+
+    def _header_claims(self) -> tuple[int | None, str]:
+        """(frames the header counts, why the file is shorter than it says) before reading."""
+        r = self._reader
+        if isinstance(r, LeanBLFReader):
+            # python-can's writer fills the header in when it closes the file (an unclosed one
+            # says 0 objects); the size it states is the whole file's
+            expected = r.object_count or None
+            if expected and self.size < r.file_size:
+                return expected, (f"{self.size:,} of the {r.file_size:,} bytes its header "
+                                  f"counts (cut short)")
+            return expected, ""
+        if self.format == ".asc" and self.path.suffix.lower() == ".asc" and _asc_cut(self.path):
+            return None, "no 'End TriggerBlock' line at its end (cut short)"
+        return None, ""
 
     def _read_first(self) -> can.Message | None:
         try:
@@ -99,19 +127,23 @@ class Trace:
 
     def __iter__(self) -> Iterator[can.Message]:
         counts, odd = self.counts, self.counts.odd
-        last_ts = -float("inf")
+        last_ts, inf = -sys.float_info.max, math.inf
         msg, it = self._first, self._it
         self._first = None
         if msg is None:
             raise RuntimeError("a Trace can be iterated only once")
         try:
             while True:
-                counts.frames += 1
                 ts = msg.timestamp
-                if ts < last_ts:
+                if not last_ts <= ts < inf:         # nan, inf or back in time: look closer
+                    bad = _bad_time(ts, last_ts)
+                    if bad:
+                        counts.incomplete = f"frame {counts.frames + 1:,}: {bad}"
+                        return
                     odd[OUT_OF_ORDER] += 1
                 else:
                     last_ts = ts
+                counts.frames += 1
                 if msg.is_error_frame:
                     odd[ERROR] += 1
                 elif msg.is_remote_frame:
@@ -124,12 +156,26 @@ class Trace:
                 try:
                     msg = next(it)
                 except StopIteration:
+                    if not counts.incomplete:
+                        counts.incomplete = self._short_of_header()
                     return
                 except Exception as exc:  # truncated last line/container, garbage at the end
-                    counts.unreadable = _first_line(exc)
+                    counts.incomplete = f"unreadable after frame {counts.frames:,}: " \
+                                        f"{_first_line(exc)}"
                     return
         finally:
             self.close()
+
+    def _short_of_header(self) -> str:
+        """Why a BLF read to its end is shorter than its header says ("" if it is not)."""
+        r = self._reader
+        if not isinstance(r, LeanBLFReader) or r.objects is None:
+            return ""
+        if self.counts.expected and r.objects < self.counts.expected:
+            return f"{r.objects:,} of the {self.counts.expected:,} frames its header counts"
+        if r._tail.strip(b"\0"):              # python-can keeps an unfinished object there
+            return f"ends inside the object after frame {r.objects:,} (cut short)"
+        return ""
 
     def close(self) -> None:
         try:
@@ -159,6 +205,25 @@ def with_progress(trace: Trace, update: Callable[[int, int], None], every: int =
         if n % every == 0:
             update(n, trace.position())
     update(n, trace.size)
+
+
+def _bad_time(ts: float, last_ts: float) -> str:
+    """Why ``ts`` after ``last_ts`` is not a time a trace can hold ("" when it is one)."""
+    if not math.isfinite(ts):
+        return f"timestamp {ts!r} is not a time"
+    if last_ts - ts > BACK_TOLERANCE_S:
+        return (f"timestamp {ts:.6f} s goes {last_ts - ts:.3f} s back "
+                f"(frames of another recording?)")
+    return ""
+
+
+def _asc_cut(path: Path) -> bool:
+    """An ASC file that opens a trigger block and does not close it at its end."""
+    with open(path, "rb") as f:
+        head = f.read(4096).lower()
+        f.seek(max(0, path.stat().st_size - 256))
+        tail = f.read().lower()
+    return b"begin triggerblock" in head and _ASC_END not in tail
 
 
 def _first_line(exc: BaseException) -> str:

@@ -224,7 +224,8 @@ def test_odd_frames_are_counted_and_the_replay_goes_on(run):
     assert odd_counts["error frames"] == 1 and odd_counts["remote frames"] == 1
     assert odd_counts["FD frames"] == 1
     assert odd_counts["timestamps back in time"] == 1
-    assert res.counts.unreadable
+    assert res.counts.incomplete.startswith("unreadable after frame")
+    assert res.status == 3                         # a truncated tail is not the whole run
     assert res.reception["unknown ID"] == 2        # the two foreign frames reached the host
 
 
