@@ -152,6 +152,7 @@ def run_play(args) -> int:
     finally:
         release(grants)
         bus.shutdown()
+    _whole(args.trace, res.counts[0], f"sent the {res.sent:,} frames before it")
     print("\n".join(res.lines()))
     print(grants.line())
     return 0
@@ -180,6 +181,7 @@ def run_live(args) -> int:
     finally:
         if bus is not None:
             bus.shutdown()
+    _whole(args.trace, res.counts, f"drove the plant for the {res.ticks:,} ticks before it")
     print("\n".join(res.lines()))
     return 1 if res.diverged else 0
 
@@ -188,7 +190,16 @@ def run_export(args) -> int:
     from hil.replay.export import export
     with _progress("replay export", args.trace) as update:
         res = export(args.trace, args.to, progress=update)
+    _whole(args.trace, res.counts, f"{args.to} holds the {res.frames:,} frames before it")
     print("\n".join(res.lines()))
     return 0
+
+
+def _whole(trace: Path, counts, done: str) -> None:
+    """play, live and export fail on a trace that is not whole, saying what they did with the
+    part before the fault (check has its own verdict for that: exit 3)."""
+    from hil.errors import TraceError
+    if counts.incomplete:
+        raise TraceError(f"{trace}: incomplete: {counts.incomplete}; {done}")
 
 

@@ -75,14 +75,19 @@ def export(trace: str | Path, to: str | Path, codec: Codec | None = None,
            progress: Callable[[int, int], None] | None = None) -> ExportResult:
     """Decode ``trace`` into ``to`` (.csv or .mf4).
 
-    :raises ConfigError: unknown output suffix, or asammdf missing for .mf4
+    :raises ConfigError: unknown output suffix, a folder that is not there, the trace itself,
+        a file that cannot be written, or asammdf missing for .mf4
     :raises TraceError: not a readable trace
     """
-    to = Path(to)
+    to, trace = Path(to), Path(trace)
     suffix = to.suffix.lower()
     if suffix not in EXPORT_FORMATS:
         raise ConfigError(to, None, f"unknown export format {to.suffix!r} "
                                     f"(expected one of: {', '.join(EXPORT_FORMATS)})")
+    if not to.parent.is_dir():
+        raise ConfigError(to, None, f"no folder {str(to.parent)!r} to write into")
+    if to.exists() and trace.exists() and to.resolve() == trace.resolve():
+        raise ConfigError(to, None, "is the trace being exported (it would be overwritten)")
     codec = codec or Codec()
     src = open_trace(trace)
     frames = with_progress(src, progress) if progress is not None else iter(src)
@@ -92,6 +97,8 @@ def export(trace: str | Path, to: str | Path, codec: Codec | None = None,
             _to_csv(frames, to, codec, res)
         else:
             _to_mf4(frames, to, codec, res)
+    except OSError as exc:           # a read-only folder, a full disk, a folder of that name
+        raise ConfigError(to, None, f"cannot write: {exc.strerror or exc}") from None
     finally:
         src.close()
     return res

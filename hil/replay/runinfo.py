@@ -44,7 +44,7 @@ def load_manifest(path: Path) -> dict:
         raise ConfigError(path, None, f"not a JSON run manifest: {exc}") from None
     if not isinstance(data, dict) or "sources" not in data:
         raise ConfigError(path, "sources", "not a run manifest of this program")
-    for key, kind in (("sources", dict), ("options", dict), ("events", list)):
+    for key, kind in (("sources", dict), ("options", dict), ("versions", dict), ("events", list)):
         if not isinstance(data.get(key, kind()), kind):
             raise ConfigError(path, key, f"expected a {'mapping' if kind is dict else 'list'}, "
                                          f"got {type(data[key]).__name__}")
@@ -151,7 +151,10 @@ class RunInfo:
             except (TypeError, ValueError):
                 continue
             if isinstance(text, str) and text.startswith(STOP_PREFIX):
-                out[int(tick)] = text[len(STOP_PREFIX):]
+                if not isinstance(tick, int) or isinstance(tick, bool) or tick < 0:
+                    raise ConfigError(self.where, "events", f"a stop request at tick {tick!r}, "
+                                                            f"not a tick number")
+                out[tick] = text[len(STOP_PREFIX):]
         return out
 
     def config_differences(self) -> list[str]:
@@ -197,6 +200,19 @@ class RunInfo:
         return out
 
 
+def _session(data: dict, where: Path) -> Session:
+    """session_from_manifest, its mistakes named by the manifest's key rather than the
+    temporary file it rebuilt a profile text in."""
+    try:
+        return session_from_manifest(data, str(where))
+    except ConfigError as exc:
+        p = Path(exc.path)
+        if p.parent.parent.name.startswith("hil-manifest-") and p.parent.name in data["sources"]:
+            key = f"sources.{p.parent.name}" + (f": {exc.key}" if exc.key else "")
+            raise ConfigError(where, key, exc.reason) from None
+        raise
+
+
 def run_info(trace: Path, manifest: Path | None = None, overrides: dict | None = None) -> RunInfo:
     """The recorded run's manifest and its session, with ``overrides`` (kind → profile name or
     path, current files) replacing the recorded profiles."""
@@ -212,5 +228,5 @@ def run_info(trace: Path, manifest: Path | None = None, overrides: dict | None =
         for kind, name in overrides.items():
             sources[kind] = _source(resolve(name, OVERRIDABLE[kind]))
         rebuilt["sources"] = sources
-    session = session_from_manifest(rebuilt, str(where))
+    session = _session(rebuilt, where)
     return RunInfo(data, where, session, tuple(sorted(overrides)))
