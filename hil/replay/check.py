@@ -10,8 +10,9 @@ differ and by how much, and a likely cause: ``config`` (a profile other than the
 
 A trace that is not the whole run (shorter than its header says, an unreadable tail, a bad
 timestamp, a manifest of another run: :mod:`hil.replay.source`, :mod:`hil.replay.runinfo`) is
-``incomplete``: not checked when that is known before reading, and not called identical after;
-``allow_partial`` checks what is there and says how much it was.
+``incomplete`` (exit status 3): not checked at all when that is known before reading; after a
+difference the rest of the file is still read, so that frames missing before it are not taken
+for a model change. ``allow_partial`` checks what is there and says how much it was.
 """
 
 from __future__ import annotations
@@ -183,12 +184,15 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
             res.first = _difference(g, out, wire)
             res.identical = False
             break
+        if not res.identical:       # read on: a difference found in a trace not whole is no verdict
+            for _ in frames:
+                pass
     finally:
         src.close()
         res.wall_s = time.perf_counter() - t0
     res.ticks, res.compared = ticks, compared
     own_order = res.groups.order == "recorded"     # the host's: all it wrote, or not
-    if res.identical and not res.incomplete:
+    if not res.incomplete:
         res.incomplete = src.counts.incomplete or \
             (info.count_disagreement(src.counts.frames) if own_order else "")
     if own_order:
