@@ -49,6 +49,7 @@ def load_manifest(path: Path) -> dict:
             raise ConfigError(path, key, f"expected a {'mapping' if kind is dict else 'list'}, "
                                          f"got {type(data[key]).__name__}")
     _check_options(data.get("options", {}), path)
+    _check_events(data.get("events", []), path)
     _check_trace_record(data, path)
     return data
 
@@ -67,6 +68,15 @@ def _check_options(options: dict, path: Path) -> None:
         if not isinstance(options.get(key, False), bool):
             raise ConfigError(path, f"options.{key}", f"expected true or false, "
                                                       f"got {options[key]!r}")
+
+
+def _check_events(events: list, path: Path) -> None:
+    """The run's log: [tick, text] pairs (a replay gives stop requests back at their tick)."""
+    for entry in events:
+        ok = isinstance(entry, list) and len(entry) == 2 and isinstance(entry[1], str) and \
+            isinstance(entry[0], int) and not isinstance(entry[0], bool) and entry[0] >= 0
+        if not ok:
+            raise ConfigError(path, "events", f"expected [tick, text] pairs, got {entry!r}")
 
 
 def _check_trace_record(data: dict, path: Path) -> None:
@@ -144,18 +154,8 @@ class RunInfo:
 
     def stop_requests(self) -> dict[int, str]:
         """tick → reason of every stop request the run consumed (SIGINT, SIGTERM, operator)."""
-        out = {}
-        for entry in self.manifest.get("events", ()):
-            try:
-                tick, text = entry
-            except (TypeError, ValueError):
-                continue
-            if isinstance(text, str) and text.startswith(STOP_PREFIX):
-                if not isinstance(tick, int) or isinstance(tick, bool) or tick < 0:
-                    raise ConfigError(self.where, "events", f"a stop request at tick {tick!r}, "
-                                                            f"not a tick number")
-                out[tick] = text[len(STOP_PREFIX):]
-        return out
+        return {tick: text[len(STOP_PREFIX):] for tick, text in self.manifest.get("events", ())
+                if text.startswith(STOP_PREFIX)}
 
     def config_differences(self) -> list[str]:
         """Profiles the replay uses that are not the recorded ones (hash by hash)."""
