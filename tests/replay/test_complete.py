@@ -84,17 +84,26 @@ def cut_dir(run, tmp_path):
 
 
 # -- the file says it is cut -----------------------------------------------------------------
-def test_a_blf_cut_in_half_is_incomplete(run, cut_dir, capsys):
+def test_a_blf_cut_in_half_is_incomplete(run, tmp_path, capsys):
+    # away from its manifest: the BLF's own header is all that says it is cut
     whole = (run / "frames.blf").read_bytes()
-    cut = cut_dir / "frames.blf"
+    cut = tmp_path / "alone" / "frames.blf"
+    cut.parent.mkdir()
     cut.write_bytes(whole[:len(whole) // 2])
     header = blf_header(cut)
     assert header["bytes"] == len(whole)                # the header is the whole file's
-    line = assert_incomplete(capsys, cut, f"{len(whole) // 2:,} of the {len(whole):,} bytes")
+    line = assert_incomplete(capsys, cut, f"{len(whole) // 2:,} of the {len(whole):,} bytes "
+                                          f"its header counts", manifest=run / "manifest.json")
     assert "--allow-partial" in line
     read = readable_frames(cut)
     assert 0 < read < header["objects"]
-    assert_partial(capsys, cut, read, header["objects"])
+    assert_partial(capsys, cut, read, header["objects"], manifest=run / "manifest.json")
+
+
+def test_a_blf_cut_beside_its_manifest_is_incomplete(run, cut_dir, capsys):
+    whole = (run / "frames.blf").read_bytes()
+    (cut_dir / "frames.blf").write_bytes(whole[:len(whole) // 2])
+    assert_incomplete(capsys, cut_dir / "frames.blf", f"of the {len(whole):,} bytes")
 
 
 def test_a_blf_short_of_its_object_count_is_incomplete(run, cut_dir, capsys):
