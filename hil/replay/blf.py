@@ -63,7 +63,7 @@ class LeanBLFReader(_blf.BLFReader):
         new, Message = can.Message.__new__, can.Message
         start = self.start_timestamp
         max_pos = len(data)
-        pos = 0
+        pos = n = 0                                  # n: objects read whole in this container
         while True:
             self._pos = here = pos                   # where a tail would be kept from
             if not data.startswith(b"LOBJ", pos):    # padding before the object (as python-can)
@@ -71,6 +71,7 @@ class LeanBLFReader(_blf.BLFReader):
                     pos = data.index(b"LOBJ", pos, pos + 8)
                 except ValueError:
                     if pos + 8 > max_pos:
+                        self.objects += n
                         return
                     raise _blf.BLFParseError("Could not find next object") from None
             if pos + size <= max_pos:
@@ -82,6 +83,7 @@ class LeanBLFReader(_blf.BLFReader):
                     if pos + 16 <= max_pos else max_pos + 1
             next_pos = pos + obj_size
             if next_pos > max_pos:                   # continues in the next container
+                self.objects += n
                 return
             if version == 1 and obj_type in _CLASSIC_TYPES and obj_size >= size \
                     and ticks < _EXACT_TICKS:
@@ -99,10 +101,10 @@ class LeanBLFReader(_blf.BLFReader):
                 m.data = bytearray() if remote else \
                     bytearray(payload if dlc == 8 else payload[:dlc])
                 m.dlc = dlc
-                self.objects += 1
+                n += 1
                 yield m
             else:                                    # python-can parses this one object
-                self.objects += 1
+                n += 1
                 try:
                     yield from parse_one(data[pos:next_pos])
                 finally:

@@ -97,8 +97,8 @@ class CheckResult:
     def lines(self) -> list[str]:
         g = self.groups
         if self.status == INCOMPLETE:
-            return [f"{self.trace}: incomplete: {self.incomplete} "
-                    f"(--allow-partial checks what is there)"]
+            return [f"{self.trace}: incomplete: {self.incomplete}; "
+                    f"--allow-partial checks what is there"]
         head = (f"identical: {self.compared:,} frames over {self.ticks:,} ticks"
                 if self.identical else f"different at tick {self.first.tick}")
         out = [f"{self.trace}: {head} ({self.speed:,.0f}× real time)"]

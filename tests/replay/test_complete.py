@@ -147,6 +147,27 @@ def test_a_gzip_log_cut_short_is_incomplete(run, cut_dir, capsys):
     assert_partial(capsys, gz, readable_frames(gz), len(msgs))
 
 
+def test_a_difference_in_a_partial_trace(run, cut_dir, capsys):
+    # a command changed at tick 200 (recomputed otherwise), the trace cut after it: without
+    # --allow-partial the cut is the verdict, with it the difference in the part (exit 1)
+    from drivers.codec import Codec
+    fc = Codec().by_id[0x080]                          # HOST_CMD (drivers/bench.dbc)
+    msgs = frames(run / "frames.blf")
+    for m in msgs:
+        if m.arbitration_id == 0x080 and fc.decode(bytes(m.data))["Tick"] == 200:
+            v = fc.decode(bytes(m.data))
+            v["SpeedRef"] += 12.3
+            m.data = bytearray(fc.encode({k: x for k, x in v.items() if k != "CRC"}))
+    log = cut_dir / "frames.log"
+    write_candump(log, msgs)
+    with open(log, "a") as f:
+        f.write("(9.999000) can0 18")                  # a truncated last line
+    assert_incomplete(capsys, log, "unreadable after frame")
+    code, out = check_cli(capsys, log, "--allow-partial")
+    assert code == 1 and "different at tick 200" in out[0], out
+    assert any("partial" in line and "unreadable after frame" in line for line in out), out
+
+
 def test_a_nan_timestamp_is_incomplete(run, cut_dir, capsys):
     msgs = frames(run / "frames.blf")
     bad = len(msgs) // 3
