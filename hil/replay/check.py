@@ -123,7 +123,6 @@ class CheckResult:
         out += [f"  note: {x}" for x in self.notes]
         return out
 
-
     def _how_much(self) -> str:
         if not self.identical:
             return "the difference is in the part there is"

@@ -103,7 +103,7 @@ class Trace:
                 return expected, (f"{self.size:,} of the {r.file_size:,} bytes its header "
                                   f"counts (cut short)")
             return expected, ""
-        if self.format == ".asc" and self.path.suffix.lower() == ".asc" and _asc_cut(self.path):
+        if self.path.suffix.lower() == ".asc" and _asc_cut(self.path):      # not gzipped
             return None, "no 'End TriggerBlock' line at its end (cut short)"
         return None, ""
 
@@ -174,7 +174,7 @@ class Trace:
         if self.counts.expected and r.objects < self.counts.expected:
             return f"{r.objects:,} of the {self.counts.expected:,} frames its header counts"
         if r._tail.strip(b"\0"):              # python-can keeps an unfinished object there
-            return f"ends inside the object after frame {r.objects:,} (cut short)"
+            return f"ends inside object {r.objects + 1:,} (cut short)"
         return ""
 
     def close(self) -> None:

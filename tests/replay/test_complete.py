@@ -122,6 +122,18 @@ def test_a_blf_short_of_its_object_count_is_incomplete(run, cut_dir, capsys):
                       manifest=run / "manifest.json")
 
 
+def test_an_unclosed_blf_cut_inside_a_frame_is_incomplete(run, cut_dir, capsys):
+    # the header of a file its writer never closed (a crash): no size, no object count
+    data = bytearray((run / "frames.blf").read_bytes())
+    fields = list(canblf.FILE_HEADER_STRUCT.unpack_from(data))
+    fields[10], fields[12] = canblf.FILE_HEADER_SIZE, 0
+    canblf.FILE_HEADER_STRUCT.pack_into(data, 0, *fields)
+    (cut_dir / "frames.blf").write_bytes(bytes(data[:len(data) // 2]))
+    read = readable_frames(cut_dir / "frames.blf")
+    assert_incomplete(capsys, cut_dir / "frames.blf", f"ends inside object {read + 1:,}",
+                      manifest=run / "manifest.json")
+
+
 def test_an_asc_cut_short_is_incomplete(run, cut_dir, capsys):
     msgs = frames(run / "frames.blf")
     asc = cut_dir / "frames.asc"
