@@ -3,7 +3,9 @@
 Frames are read one at a time, selected and remapped (:mod:`hil.replay.select`) and released by
 :class:`hil.pacer.Pacer` on an absolute schedule (t0 + (ts − ts0)/speed), so late wake-ups do not
 accumulate. A frame the bus refuses (a full TX queue, an FD frame on a classic bus) is counted,
-not fatal; error frames are never sent. The report gives the achieved timing error.
+not fatal; error frames are never sent. The report gives the achieved timing error. Reading
+stops at a frame whose timestamp is not a time (:mod:`hil.replay.source`), so none reaches the
+pacer; a trace that is not whole is played once and the report says why.
 """
 
 from __future__ import annotations
@@ -84,5 +86,7 @@ def play(trace: str | Path, bus: can.BusABC, speed: float = 1.0, loops: int = 1,
         res.loops += 1
         res.skipped += sel.skipped
         res.counts.append(src.counts)
+        if src.counts.incomplete:      # a trace that is not whole is not played again
+            break
     res.timing = pacer.stats()
     return res

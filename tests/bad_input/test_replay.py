@@ -127,5 +127,7 @@ def test_a_nan_timestamp_in_live(fails, run):
 def test_a_truncated_trace_in_play(fails, run):
     whole = (run / "frames.blf").read_bytes()
     (run / "frames.blf").write_bytes(whole[:len(whole) // 2])
-    fails(["replay", "play", run / "frames.blf", "--bus", "virtual:replay_bad"],
-          "frames.blf", "cut short", "sent the")
+    readable = sum(1 for _ in can.LogReader(str(run / "frames.blf")))
+    # played once, not three times: what is there, and a line saying it was not the whole trace
+    fails(["replay", "play", run / "frames.blf", "--bus", "virtual:replay_bad", "--loop", "3",
+           "--speed", "50"], "frames.blf", "cut short", f"sent the {readable:,} frames")
