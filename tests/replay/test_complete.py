@@ -54,16 +54,13 @@ def assert_incomplete(capsys, trace, *words, manifest=None):
     return out[0]
 
 
-def assert_partial(capsys, trace, read: int, total: int | None, manifest=None):
+def assert_partial(capsys, trace, read: int, total: int, manifest=None):
     """--allow-partial: exit 0 (the part is identical) and how much was checked."""
     extra = ["--manifest", manifest] if manifest else []
     code, out = check_cli(capsys, trace, "--allow-partial", *extra)
     assert code == 0, out
     assert "identical" in out[0]
-    if total is None:
-        how = f"checked the first {read:,} frames"
-    else:
-        how = f"checked the first {read:,} of {total:,} frames ({math.floor(100 * read / total)} %)"
+    how = f"checked the first {read:,} of {total:,} frames ({math.floor(100 * read / total)} %)"
     assert any(how in line for line in out), (how, out)
 
 
