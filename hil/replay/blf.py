@@ -16,6 +16,9 @@ The timestamp: python-can computes the exact decimal t·10⁻⁹ (or t·10⁻⁵
 a float. For an integer t < 2⁵³ the float ``t / 1e9`` is that same value: t and 10⁹ are exact
 floats and IEEE division rounds the exact quotient once. Larger t (over 104 days in ns) go to
 python-can's parser.
+
+The reader counts the objects it has read whole (``objects``), so a file can be compared with
+the object count its header states (:mod:`hil.replay.source`).
 """
 
 from __future__ import annotations
@@ -47,6 +50,10 @@ _LEAN = set(can.Message.__slots__) - {"__weakref__"} == _MESSAGE_SLOTS
 class LeanBLFReader(_blf.BLFReader):
     """``can.BLFReader`` with a lean path for classic frames (see the module docstring)."""
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.objects: int | None = 0 if _LEAN else None   # objects read whole so far
+
     def _parse_data(self, data: bytes) -> Iterator[can.Message]:
         if not _LEAN:
             yield from super()._parse_data(data)
@@ -56,7 +63,7 @@ class LeanBLFReader(_blf.BLFReader):
         new, Message = can.Message.__new__, can.Message
         start = self.start_timestamp
         max_pos = len(data)
-        pos = 0
+        pos = n = 0                                  # n: objects read whole in this container
         while True:
             self._pos = here = pos                   # where a tail would be kept from
             if not data.startswith(b"LOBJ", pos):    # padding before the object (as python-can)
@@ -64,6 +71,7 @@ class LeanBLFReader(_blf.BLFReader):
                     pos = data.index(b"LOBJ", pos, pos + 8)
                 except ValueError:
                     if pos + 8 > max_pos:
+                        self.objects += n
                         return
                     raise _blf.BLFParseError("Could not find next object") from None
             if pos + size <= max_pos:
@@ -75,6 +83,7 @@ class LeanBLFReader(_blf.BLFReader):
                     if pos + 16 <= max_pos else max_pos + 1
             next_pos = pos + obj_size
             if next_pos > max_pos:                   # continues in the next container
+                self.objects += n
                 return
             if version == 1 and obj_type in _CLASSIC_TYPES and obj_size >= size \
                     and ticks < _EXACT_TICKS:
@@ -92,8 +101,10 @@ class LeanBLFReader(_blf.BLFReader):
                 m.data = bytearray() if remote else \
                     bytearray(payload if dlc == 8 else payload[:dlc])
                 m.dlc = dlc
+                n += 1
                 yield m
             else:                                    # python-can parses this one object
+                n += 1
                 try:
                     yield from parse_one(data[pos:next_pos])
                 finally:
