@@ -8,11 +8,15 @@ The list below is the order ``hil --help`` shows; a user's mistake prints one li
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import sys
+import typing
+from typing import Callable
 
 from hil import __version__
-from hil.errors import HilError
+from hil.config import bounds, check_number
+from hil.errors import ConfigError, HilError
 
 COMMANDS = (
     "demo",
@@ -29,8 +33,15 @@ COMMANDS = (
 )
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, whose mistakes are one line like every other (the usage is a --help away)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hil",
         description="Hardware-in-the-Loop runtime for an electric naval propulsion system "
                     "(Nounou et al., IEEE TVT 2018).",
@@ -70,6 +81,38 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
 
+def number(kind: type = float, *, like: tuple[type, str] | None = None, unit: str = "",
+           gt: float | None = None, ge: float | None = None, lt: float | None = None,
+           le: float | None = None) -> Callable[[str], int | float]:
+    """The argparse ``type`` of every numeric option: a finite ``kind`` (int or float) within
+    bounds, checked as a profile value is (hil.config.check_number). ``like=(Class, "field")``
+    takes the kind, unit and range of a profile field, so that ``--rate`` refuses what
+    ``rate_hz`` in the host profile refuses."""
+    if like is not None:
+        cls, name = like
+        meta = next(f.metadata for f in dataclasses.fields(cls) if f.name == name)
+        kind = typing.get_type_hints(cls)[name]
+    else:
+        meta = bounds(unit=unit, gt=gt, ge=ge, lt=lt, le=le)
+    if not any(meta[b] is not None for b in ("gt", "ge")) or \
+            not any(meta[b] is not None for b in ("lt", "le")):
+        raise ValueError("a command-line number needs a lower and an upper bound")
+
+    def parse(text: str) -> int | float:
+        try:
+            value = kind(text)
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        try:
+            return check_number(value, meta, "", None)
+        except ConfigError as exc:
+            raise argparse.ArgumentTypeError(exc.reason) from None
+
+    parse.__name__ = kind.__name__  # argparse names the type in its own messages
+    return parse
+
+
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
     """The profiles of a host session (hil.session.open_session), spelled once for sil and run."""
     parser.add_argument("--cycle", default="maneuver_120s", help="navigation cycle (default: maneuver_120s)")
@@ -79,7 +122,14 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="host", help="host profile (default: profiles/host.yaml)")
     parser.add_argument("--estimator", choices=("model", "derivative"), default=None,
                         help="dω/dt estimator of eq. 39 (default: the host profile's)")
-    parser.add_argument("--duration", type=float, default=None, help="stop after this many seconds of cycle")
+    parser.add_argument("--duration", type=duration_s, default=None,
+                        help="stop after this many seconds of cycle")
+
+
+def duration_s(text: str) -> float:
+    """--duration of a run: more than 0 s, at most the longest cycle (hil.cycles.MAX_CYCLE_S)."""
+    from hil.cycles import MAX_CYCLE_S
+    return number(unit="s", gt=0, le=MAX_CYCLE_S)(text)
 
 
 def add_bus_argument(parser: argparse.ArgumentParser, required: bool = False) -> None:

@@ -3,8 +3,11 @@
 Every parameter class is a frozen dataclass whose fields are declared with :func:`param`, which
 records the unit and the allowed range. :func:`build` turns a mapping read from YAML into such a
 class: unknown keys, missing keys, wrong types, non-finite numbers and values outside the range
-raise :class:`~hil.errors.ConfigError` naming the file and the dotted key. Nothing else in the
-project validates profile values by hand.
+raise :class:`~hil.errors.ConfigError` naming the file and the dotted key. Every number has a
+lower and an upper bound (tests/test_config.py walks the profiles to hold it), so no value can
+overflow a computation, allocate without limit or switch a safety check off by being huge.
+:func:`check_number` is the same check for one value; the command line's bounded-number type
+(hil.cli.number) uses it. :func:`load_yaml` refuses a key given twice in one mapping.
 """
 
 from __future__ import annotations
@@ -23,17 +26,52 @@ from hil.errors import ConfigError
 T = TypeVar("T")
 
 
+def bounds(*, unit: str = "", gt: float | None = None, ge: float | None = None,
+           lt: float | None = None, le: float | None = None) -> dict:
+    """The unit and range of one number: what :func:`param` records and :func:`check_number`
+    checks."""
+    return {"unit": unit, "gt": gt, "ge": ge, "lt": lt, "le": le}
+
+
 def param(default: Any = dataclasses.MISSING, *, unit: str = "", gt: float | None = None,
           ge: float | None = None, lt: float | None = None, le: float | None = None,
-          doc: str = "") -> Any:
-    """A dataclass field with a unit, a range and a one-line description.
+          items: tuple[dict, ...] | None = None, doc: str = "") -> Any:
+    """A dataclass field with a unit, a range and a one-line description (saying why the
+    range is what it is).
 
-    ``gt``/``ge``/``lt``/``le`` bound a number (or every item of a tuple of numbers).
+    ``gt``/``ge``/``lt``/``le`` bound a number (or every item of a tuple of numbers);
+    ``items`` gives each position of a fixed-length tuple its own :func:`bounds` (the
+    (time s, speed rpm) points of a cycle).
     """
-    meta = {"unit": unit, "gt": gt, "ge": ge, "lt": lt, "le": le, "doc": doc}
+    meta = bounds(unit=unit, gt=gt, ge=ge, lt=lt, le=le) | {"items": items, "doc": doc}
     if isinstance(default, (list, dict)):
         raise ValueError("use a tuple or a default_factory-free immutable default")
     return dataclasses.field(default=default, metadata=meta)
+
+
+class _DuplicateKey(yaml.YAMLError):
+    pass
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader refusing a key given twice in one mapping: YAML says keys are unique, and
+    PyYAML would keep the last one without a word."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue  # '<<: *base' is meant to be overridden
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.setdefault(key, key_node)
+                except TypeError:
+                    continue  # unhashable: SafeLoader refuses it itself
+                if first is not key_node:
+                    raise _DuplicateKey(f"key {key!r} given twice (lines {first.start_mark.line + 1} "
+                                        f"and {key_node.start_mark.line + 1})")
+        return super().construct_mapping(node, deep)
 
 
 def load_yaml(path: str | Path) -> Any:
@@ -46,7 +84,11 @@ def load_yaml(path: str | Path) -> Any:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(path, None, f"cannot read: {exc}") from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
+    except _DuplicateKey as exc:
+        raise ConfigError(path, None, str(exc)) from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise ConfigError(path, None, f"not valid YAML: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
@@ -74,7 +116,7 @@ def build(cls: type[T], data: Any, path: str | Path, key: str = "") -> T:
         values[name] = _convert(hints[name], data[name], path, sub, f.metadata)
     try:
         return cls(**values)
-    except (ValueError, TypeError) as exc:  # __post_init__ cross-checks
+    except (ValueError, TypeError, ArithmeticError) as exc:  # __post_init__ cross-checks
         raise ConfigError(path, key or None, str(exc)) from None
 
 
@@ -97,7 +139,9 @@ def _convert(tp: Any, value: Any, path, key: str, meta: Mapping) -> Any:
             return tuple(_convert(args[0], v, path, f"{key}[{i}]", meta) for i, v in enumerate(value))
         if len(args) != len(value):
             raise ConfigError(path, key, f"expected {len(args)} items, got {len(value)}")
-        return tuple(_convert(a, v, path, f"{key}[{i}]", meta) for i, (a, v) in enumerate(zip(args, value)))
+        per_item = meta.get("items") or (meta,) * len(args)
+        return tuple(_convert(a, v, path, f"{key}[{i}]", m)
+                     for i, (a, v, m) in enumerate(zip(args, value, per_item)))
     if dataclasses.is_dataclass(tp):
         return build(tp, value, path, key)
     if tp is bool:
@@ -107,19 +151,18 @@ def _convert(tp: Any, value: Any, path, key: str, meta: Mapping) -> Any:
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(path, key, f"expected an integer, got {_kind(value)}")
-        _check_range(value, path, key, meta)
-        return value
+        return check_number(value, meta, path, key)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             hint = ""
             if isinstance(value, str) and _looks_numeric(value):
                 hint = " (YAML 1.1 reads 9.5e6 as text: write 9.5e+6 or 9.5e+06)"
             raise ConfigError(path, key, f"expected a number{_unit(meta)}, got {_kind(value)}{hint}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(path, key, f"expected a finite number, got {value}")
-        _check_range(value, path, key, meta)
-        return value
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond any float
+            raise ConfigError(path, key, f"expected a finite number, got {_g(value)}") from None
+        return check_number(value, meta, path, key)
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(path, key, f"expected a string, got {_kind(value)}")
@@ -127,13 +170,28 @@ def _convert(tp: Any, value: Any, path, key: str, meta: Mapping) -> Any:
     raise TypeError(f"config type {tp!r} of {key} is not supported")
 
 
-def _check_range(value: float, path, key: str, meta: Mapping) -> None:
+_BOUNDS = (("gt", lambda v, b: v > b, ">"), ("ge", lambda v, b: v >= b, ">="),
+           ("lt", lambda v, b: v < b, "<"), ("le", lambda v, b: v <= b, "<="))
+
+
+def check_number(value: int | float, meta: Mapping, path, key: str | None) -> int | float:
+    """``value`` itself if it is finite and within ``meta``'s :func:`bounds`; ConfigError
+    naming ``path`` and ``key`` otherwise."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(path, key, f"expected a finite number, got {value}")
     unit = f" {meta['unit']}" if meta.get("unit") else ""
-    for bound, ok, word in (("gt", lambda v, b: v > b, ">"), ("ge", lambda v, b: v >= b, ">="),
-                            ("lt", lambda v, b: v < b, "<"), ("le", lambda v, b: v <= b, "<=")):
+    for bound, ok, word in _BOUNDS:
         b = meta.get(bound)
         if b is not None and not ok(value, b):
-            raise ConfigError(path, key, f"expected {word} {b:g}{unit}, got {value:g}")
+            raise ConfigError(path, key, f"expected {word} {b:g}{unit}, got {_g(value)}")
+    return value
+
+
+def _g(value: int | float) -> str:
+    """A number for a message; an integer too long for a float is shortened, not converted."""
+    if isinstance(value, int) and abs(value) >= 10**16:
+        return f"{'-' if value < 0 else ''}~1e{int(value.bit_length() * math.log10(2))}"
+    return f"{value:g}"
 
 
 def _looks_numeric(text: str) -> bool:

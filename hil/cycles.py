@@ -11,16 +11,26 @@ import bisect
 from dataclasses import dataclass
 from pathlib import Path
 
-from hil.config import build, load_yaml, param
+from hil.config import bounds, build, load_yaml, param
 from hil.errors import ConfigError
 from hil.profiles import resolve
 from hil.units import rad_s_to_rpm, rpm_to_rad_s
 
 
+# A day: the longest a cycle may last. A sil run records 100 rows a second of it, a day being
+# some 2 GB of memory already; a longer "cycle" is a mistake (a time in ms, an extra zero).
+MAX_CYCLE_S = 86400.0
+# The propulsion's rated-speed bound (hil.ship.profile): no shaft reference beyond it.
+MAX_CYCLE_RPM = 5000.0
+
+
 @dataclass(frozen=True)
 class CycleFile:
     description: str = param(doc="what the cycle represents and where its shape comes from")
-    points: tuple[tuple[float, float], ...] = param(doc="(time s, shaft speed rpm), time ascending from 0")
+    points: tuple[tuple[float, float], ...] = param(
+        items=(bounds(unit="s", ge=0, le=MAX_CYCLE_S),
+               bounds(unit="rpm", ge=-MAX_CYCLE_RPM, le=MAX_CYCLE_RPM)),
+        doc="(time s, shaft speed rpm), time ascending from 0; a day and 5000 rpm at most")
 
 
 @dataclass(frozen=True)

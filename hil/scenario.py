@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Literal
 
 from hil.config import build, load_yaml, param
+from hil.cycles import MAX_CYCLE_S
 from hil.errors import ConfigError
 from hil.profiles import resolve
 
@@ -33,7 +34,7 @@ MAX_OPEN_PHASES = 2
 
 @dataclass(frozen=True)
 class Event:
-    t: float = param(unit="s", ge=0, doc="time from the start of the cycle")
+    t: float = param(unit="s", ge=0, le=MAX_CYCLE_S, doc="time from the start of the cycle (a day at most)")
     open_phases: tuple[int, ...] | None = param(None, ge=1, le=PHASES, doc="phases to open (1-5)")
     close_phases: tuple[int, ...] | None = param(None, ge=1, le=PHASES, doc="phases to reconnect")
     reconfigure: bool | None = param(None, doc="true: fault-tolerant references (eq. 32); false: back to healthy")
@@ -47,6 +48,12 @@ class Event:
         if sum(kinds) != 1:
             raise ValueError("each event does exactly one of open_phases, close_phases, "
                              "reconfigure, comm")
+        for name in ("open_phases", "close_phases"):
+            phases = getattr(self, name)
+            if phases is not None and not phases:
+                raise ValueError(f"{name} is empty: list the phases (1-{PHASES})")
+            if phases is not None and len(set(phases)) != len(phases):
+                raise ValueError(f"{name} lists a phase twice: {list(phases)}")
         if self.comm is not None and self.comm not in comm_faults():
             raise ValueError(f"comm: unknown fault {self.comm!r} (known: {', '.join(comm_faults())})")
 
@@ -117,6 +124,10 @@ def _mask(phases) -> int:
     return m
 
 
+def _phases(phases) -> str:
+    return " and ".join(map(str, phases))
+
+
 def load_scenario(name_or_path: str | Path, duration: float | None = None) -> Scenario:
     """Load and check a scenario; ``duration`` (s) is the cycle's, every event must fall in it."""
     path = resolve(name_or_path, "scenarios")
@@ -130,8 +141,14 @@ def load_scenario(name_or_path: str | Path, duration: float | None = None) -> Sc
         if duration is not None and e.t > duration:
             raise ConfigError(path, f"{key}.t", f"{e.t:g} s is outside the cycle (0-{duration:g} s)")
         if e.open_phases:
+            if already := [p for p in e.open_phases if mask & _mask((p,))]:
+                raise ConfigError(path, f"{key}.open_phases", f"phase {_phases(already)} is already "
+                                                              "open (opened by an earlier event)")
             mask |= _mask(e.open_phases)
         if e.close_phases:
+            if closed := [p for p in e.close_phases if not mask & _mask((p,))]:
+                raise ConfigError(path, f"{key}.close_phases", f"phase {_phases(closed)} is not open "
+                                                               "(no earlier event opened it)")
             mask &= ~_mask(e.close_phases)
         n_open = bin(mask).count("1")
         if n_open > MAX_OPEN_PHASES:

@@ -21,10 +21,15 @@ from hil.units import m_s_to_kt, rad_s_to_rpm
 
 @dataclass(frozen=True)
 class SimOptions:
-    dt: float = param(0.05, unit="s", gt=0, le=0.1, doc="integration step (peaks agree with 0.02 s to 4 digits)")
-    record_dt: float = param(0.5, unit="s", gt=0, doc="interval between recorded samples")
+    dt: float = param(0.05, unit="s", ge=1e-3, le=0.1,
+                      doc="integration step (peaks agree with 0.02 s to 4 digits); 1 ms is 50 times "
+                          "finer and already minutes for a day-long cycle")
+    record_dt: float = param(0.5, unit="s", ge=1e-3, le=60.0,
+                             doc="interval between recorded samples; 1 ms-1 min")
     torque_loop: Literal["ideal", "first_order"] = param("ideal", doc="motor torque model")
-    speed_bandwidth: float = param(4.0, unit="rad/s", gt=0, doc="speed-loop natural frequency")
+    speed_bandwidth: float = param(4.0, unit="rad/s", ge=0.01, le=20.0,
+                                   doc="speed-loop natural frequency; 20 rad/s keeps the loop "
+                                       "stable at the coarsest step (ωn·dt < 2 at 0.1 s)")
 
 
 def speed_gains(jt: float, torque_max: float, bandwidth: float) -> PIGains:

@@ -30,10 +30,10 @@ class BenchRunStats:
 
 
 def serve(emulator: Emulator, bus: can.BusABC, dt: float, scenario: Scenario = NO_FAULTS,
-          watchdog_ticks: int = 20, idle_exit_s: float | None = None,
+          watchdog_ticks: int | None = 20, idle_exit_s: float | None = None,
           duration_s: float | None = None, stop_event: threading.Event | None = None) -> BenchRunStats:
     """Serve the bus until SIGINT/SIGTERM (main thread), ``stop_event``, ``idle_exit_s``
-    without frames, or ``duration_s``."""
+    without frames, or ``duration_s``. ``watchdog_ticks`` None: no command watchdog."""
     stats = BenchRunStats()
     stop: list[str] = []
     previous = {}
@@ -79,7 +79,8 @@ def serve(emulator: Emulator, bus: can.BusABC, dt: float, scenario: Scenario = N
                     stats.sent += 1
                 except can.CanError:
                     stats.send_errors += 1
-            emulator.watchdog(tick, watchdog_ticks)
+            if watchdog_ticks is not None:
+                emulator.watchdog(tick, watchdog_ticks)
             stats.ticks = tick
             if idle_exit_s is not None and now - last_rx > idle_exit_s:
                 stats.reason = f"no frame for {idle_exit_s:g} s"

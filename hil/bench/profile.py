@@ -23,8 +23,9 @@ class BenchParams:
     thermal: ThermalParams = field(default_factory=ThermalParams)
     dc_machine: DCMachineParams = field(default_factory=DCMachineParams)
     shaft: ShaftParams = field(default_factory=ShaftParams)
-    min_sub_rate_hz: float = param(10000.0, unit="Hz", ge=10000.0,
-                                   doc="electrical sub-rate floor; substeps = ceil(rate·dt)")
+    min_sub_rate_hz: float = param(10000.0, unit="Hz", ge=10000.0, le=1e6,
+                                   doc="electrical sub-rate floor; substeps = ceil(rate·dt). 1 MHz "
+                                       "is 1000 substeps a 1 ms tick, far slower than real time")
     electrical: bool = param(True, doc="false: ideal torque loops (mechanical model only)")
 
     @property

@@ -16,7 +16,8 @@ __all__ = ["ShaftParams", "Shaft"]
 
 @dataclass(frozen=True)
 class ShaftParams:
-    j_coupling: float = param(0.0005, unit="kg·m²", ge=0, doc="coupling + hubs inertia")
+    j_coupling: float = param(0.0005, unit="kg·m²", ge=0, le=10.0,
+                              doc="coupling + hubs inertia; at most a rotor's bound")
 
 
 class Shaft:

@@ -10,11 +10,18 @@ from drivers.dbc import load_protocol
 from hil.bench.emulator import Emulator
 from hil.bench.process import serve
 from hil.bench.profile import load_bench
-from hil.cli import add_bus_argument
-from hil.host.config import load_host_file
+from hil.cli import add_bus_argument, number
+from hil.cycles import MAX_CYCLE_S
+from hil.host.config import HostFile, load_host_file
 from hil.host.rt import release, request_realtime
 from hil.profiles import resolve
 from hil.scenario import NO_FAULTS, load_scenario
+
+
+# A watchdog slower than a second leaves the shaft driven that long by a host that has died.
+MAX_WATCHDOG_MS = 1000.0
+# The kernel's affinity mask holds CPUs 0-1023 (CPU_SETSIZE).
+MAX_CPU = 1023
 
 
 def add_parser(sub) -> None:
@@ -28,20 +35,29 @@ def add_parser(sub) -> None:
     add_bus_argument(p)
     p.add_argument("--bench", default="bench", help="bench profile")
     p.add_argument("--host", default="host", help="host profile (for the tick rate)")
-    p.add_argument("--rate", type=float, default=None, help="tick rate, Hz (default: host profile)")
+    p.add_argument("--rate", type=number(like=(HostFile, "rate_hz")), default=None,
+                   help="tick rate, Hz, as the host profile's rate_hz allows (default: the host profile's)")
     p.add_argument("--scenario", default=None,
                    help="fault schedule (phases and comm faults), timed from the first enabled command")
     p.add_argument("--accept-bench-ctrl", action="store_true",
                    help="obey BENCH_CTRL fault injection from the bus (off: counted and ignored)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
-    # 100 ms: long enough for this class of VM's scheduling stalls (tens of ms, DESIGN.md),
-    # short enough that a dead host leaves no torque standing on a real shaft
-    p.add_argument("--watchdog-ms", type=float, default=100.0,
-                   help="zero torque when no HOST_CMD came for this long (default 100 ms)")
-    p.add_argument("--idle-exit", type=float, default=None, metavar="S",
-                   help="exit after S seconds without any frame")
+    # 100 ms: long enough for this class of VM's scheduling stalls (tens of ms), short enough
+    # that a dead host leaves no torque standing on a real shaft. Its bound keeps a large
+    # number from switching it off: that takes --disable-watchdog, said out loud.
+    watchdog = p.add_mutually_exclusive_group()
+    watchdog.add_argument("--watchdog-ms", type=number(unit="ms", ge=1, le=MAX_WATCHDOG_MS),
+                          default=100.0,
+                          help=f"zero torque when no HOST_CMD came for this long "
+                               f"(default 100 ms, at most {MAX_WATCHDOG_MS:g} ms)")
+    watchdog.add_argument("--disable-watchdog", action="store_true",
+                          help="keep the last torque however long the host is silent (a warning "
+                               "is printed; never on a bench with a real shaft)")
+    p.add_argument("--idle-exit", type=number(unit="s", gt=0, le=MAX_CYCLE_S), default=None,
+                   metavar="S", help="exit after S seconds without any frame (a day at most)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO/mlockall")
-    p.add_argument("--cpu", type=int, default=None, help="pin the emulator to this CPU")
+    p.add_argument("--cpu", type=number(int, ge=0, le=MAX_CPU), default=None,
+                   help="pin the emulator to this CPU")
     p.set_defaults(func=run)
 
 
@@ -50,7 +66,7 @@ def run(args) -> int:
     if args.mechanical:
         from dataclasses import replace
         bench = replace(bench, electrical=False)
-    rate = args.rate or load_host_file(args.host).rate_hz
+    rate = args.rate if args.rate is not None else load_host_file(args.host).rate_hz
     dt = 1.0 / rate
     scenario = load_scenario(args.scenario) if args.scenario else NO_FAULTS
     protocol = load_protocol()
@@ -58,6 +74,9 @@ def run(args) -> int:
     emulator = Emulator(bench, dt, accept_bench_ctrl=args.accept_bench_ctrl)
     # it blocks on the bus between commands (no spinning), so SCHED_FIFO costs the host nothing
     # and keeps the answer within the tick when the machine is busy
+    if args.disable_watchdog:
+        print("hil bench: WARNING: watchdog disabled (--disable-watchdog): the last torque "
+              "command stays applied however long the host is silent", file=sys.stderr, flush=True)
     grants = request_realtime(priority=70, cpu=args.cpu) if not args.no_rt \
         else request_realtime(priority=0, lock_memory=False)
     try:
@@ -67,14 +86,16 @@ def run(args) -> int:
                   f"BENCH_CTRL {'accepted' if args.accept_bench_ctrl else 'ignored'}; {grants}",
                   flush=True)
             stats = serve(emulator, bus, dt, scenario,
-                          watchdog_ticks=max(1, int(args.watchdog_ms * 1e-3 / dt)),
+                          watchdog_ticks=None if args.disable_watchdog
+                          else max(1, int(args.watchdog_ms * 1e-3 / dt)),
                           idle_exit_s=args.idle_exit)
     finally:
         release(grants)
     c, node = emulator.counts, emulator.node.receiver.counts
     bad = {v.name: n for v, n in node.items() if n and v.name != "GOOD"}
     print(f"hil bench: stopped ({stats.reason}); {c.commands:,} commands answered, "
-          f"{stats.sent:,} frames sent, ESTOP {c.estops}, watchdog {c.watchdog_trips}, "
+          f"{stats.sent:,} frames sent, ESTOP {c.estops}, "
+          f"watchdog {'disabled' if args.disable_watchdog else c.watchdog_trips}, "
           f"BENCH_CTRL applied {c.bench_ctrl_applied} ignored {c.bench_ctrl_ignored}; "
           f"rejected frames: {bad or 'none'}", flush=True)
     for tick, text in c.log[-20:]:

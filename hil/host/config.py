@@ -19,33 +19,51 @@ from hil.units import rpm_to_rad_s
 
 @dataclass(frozen=True)
 class EmulationFile:
-    estimator: Literal["model", "derivative"] = param("model")
-    derivative_tau_s: float = param(0.005, unit="s", gt=0, le=1.0)
-    tl_rate_max_Nm_s: float = param(200.0, unit="N·m/s", gt=0)
+    estimator: Literal["model", "derivative"] = param("model", doc="dω/dt estimator of eq. 39")
+    derivative_tau_s: float = param(0.005, unit="s", ge=1e-4, le=1.0,
+                                    doc="derivative filter; 0.1 ms-1 s: from under a 5 kHz tick "
+                                        "to slower than the shaft")
+    tl_rate_max_Nm_s: float = param(200.0, unit="N·m/s", ge=0.1, le=1e5,
+                                    doc="TL slew limit; 0.1 N·m/s-100 kN·m/s: a bench's rating in "
+                                        "a minute to in a microsecond")
 
 
 @dataclass(frozen=True)
 class SupervisorFile:
-    link_timeout_ticks: int = param(3, ge=1, le=1000)
-    start_timeout_s: float = param(5.0, unit="s", gt=0, le=600)
-    settle_s: float = param(0.0, unit="s", ge=0, le=60)
-    arm_s: float = param(0.05, unit="s", ge=0, le=60)
-    overspeed_rpm: float = param(1050.0, unit="rpm", gt=0, le=3000)
-    tl_excess_s: float = param(0.05, unit="s", gt=0, le=10)
-    ramp_rpm_s: float = param(600.0, unit="rpm/s", gt=0)
-    stopped_rpm: float = param(20.0, unit="rpm", gt=0)
-    stop_timeout_s: float = param(5.0, unit="s", gt=0, le=600)
+    link_timeout_ticks: int = param(3, ge=1, le=1000,
+                                    doc="a controller silent this long is lost; 1000: a second at 1 kHz")
+    start_timeout_s: float = param(5.0, unit="s", ge=0.01, le=600,
+                                   doc="controllers must answer within this; 10 min at most")
+    settle_s: float = param(0.0, unit="s", ge=0, le=10,
+                            doc="links healthy this long before arming; 10 s proves no more")
+    arm_s: float = param(0.05, unit="s", ge=0, le=10,
+                         doc="enabled at zero speed before the cycle; 10 s proves no more")
+    overspeed_rpm: float = param(1050.0, unit="rpm", ge=1, le=3000,
+                                 doc="trip above this; 3000 rpm: twice the bench's speed clamp")
+    tl_excess_s: float = param(0.05, unit="s", gt=0, le=10,
+                               doc="TL beyond the rating this long trips; 10 s would cook the load")
+    ramp_rpm_s: float = param(600.0, unit="rpm/s", ge=1, le=1e5,
+                              doc="STOPPING ramp; 1 rpm/s: a stop from 850 rpm in 14 min")
+    stopped_rpm: float = param(20.0, unit="rpm", gt=0, le=100,
+                               doc="below this the shaft counts as stopped; 100 rpm is not stopped")
+    stop_timeout_s: float = param(5.0, unit="s", gt=0, le=600,
+                                  doc="STOPPING ends in SAFE after this; 10 min at most")
 
 
 @dataclass(frozen=True)
 class RecordFile:
-    signals_every_ticks: int = param(10, ge=1, le=100_000)
-    flush_interval_s: float = param(0.5, unit="s", gt=0, le=1.0)
+    signals_every_ticks: int = param(10, ge=1, le=100_000,
+                                     doc="signals.csv decimation; 100 000 ticks: one row a minute or so")
+    flush_interval_s: float = param(0.5, unit="s", ge=1e-3, le=1.0,
+                                    doc="what a kill -9 can lose; 1 ms-1 s")
 
 
 @dataclass(frozen=True)
 class HostFile:
-    rate_hz: float = param(1000.0, unit="Hz", ge=100.0, le=5000.0)
+    rate_hz: float = param(1000.0, unit="Hz", ge=100.0, le=5000.0,
+                           doc="host tick rate; 100 Hz: ten ticks a period of the bench's 8 Hz "
+                               "speed loop; 5 kHz: a 0.2 ms tick (hil run also refuses a rate "
+                               "whose frames would overload its bus)")
     emulation: EmulationFile = param(EmulationFile())
     supervisor: SupervisorFile = param(SupervisorFile())
     record: RecordFile = param(RecordFile())

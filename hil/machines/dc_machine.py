@@ -29,14 +29,22 @@ __all__ = ["DCMachineParams", "LoadMode", "LoadState", "DCLoadModel"]
 class DCMachineParams:
     """A ~400 W DC machine and its drive (the paper gives none; values chosen, see bench.yaml)."""
 
-    ra: float = param(1.0, unit="ohm", gt=0, doc="armature resistance")
-    la: float = param(5.0e-3, unit="H", gt=0, doc="armature inductance")
-    kphi: float = param(0.458, unit="V·s/rad", gt=0, doc="EMF/torque constant (48 V at 1000 rpm)")
-    j: float = param(0.005, unit="kg·m²", gt=0, doc="armature inertia")
-    f: float = param(0.002, unit="N·m·s/rad", ge=0, doc="viscous friction")
-    udc: float = param(80.0, unit="V", gt=0, doc="H-bridge DC-bus voltage")
-    i_max: float = param(10.0, unit="A", gt=0, doc="armature current limit")
-    current_bandwidth_hz: float = param(400.0, unit="Hz", gt=0, doc="current-loop bandwidth")
+    ra: float = param(1.0, unit="ohm", ge=1e-3, le=100.0,
+                      doc="armature resistance; 1 mohm-100 ohm: DC machines of 10 W-100 kW")
+    la: float = param(5.0e-3, unit="H", ge=1e-6, le=1.0,
+                      doc="armature inductance; 1 µH-1 H: DC machines of 10 W-100 kW")
+    kphi: float = param(0.458, unit="V·s/rad", ge=1e-3, le=100.0,
+                        doc="EMF/torque constant (48 V at 1000 rpm); 100: 10 kV at 1000 rpm")
+    j: float = param(0.005, unit="kg·m²", ge=1e-5, le=10.0,
+                     doc="armature inertia; 10⁻⁵-10 kg·m²: armatures of 10 W-100 kW")
+    f: float = param(0.002, unit="N·m·s/rad", ge=0, le=10.0,
+                     doc="viscous friction; 10: a 100 kW machine losing it all at 1000 rpm")
+    udc: float = param(80.0, unit="V", ge=5.0, le=1500.0,
+                       doc="H-bridge DC-bus voltage; up to the 1.5 kV low-voltage DC limit")
+    i_max: float = param(10.0, unit="A", ge=0.1, le=1000.0,
+                         doc="armature current limit; 0.1-1000 A: drives of 10 W-100 kW")
+    current_bandwidth_hz: float = param(400.0, unit="Hz", ge=1.0, le=5000.0,
+                                        doc="current-loop bandwidth; at most half the 10 kHz lowest sub-rate")
 
     @property
     def torque_max(self) -> float:

@@ -79,23 +79,33 @@ _SIN3 = tuple(math.sin(3 * k * DELTA) for k in range(5))
 class DriveControlParams:
     """Controller settings and limits of the 5-phase drive."""
 
-    current_bandwidth_hz: float = param(500.0, unit="Hz", gt=0, doc="current-loop bandwidth")
-    speed_bandwidth_hz: float = param(8.0, unit="Hz", gt=0, doc="speed-loop natural frequency")
-    speed_damping: float = param(1.0, gt=0, doc="speed-loop damping ratio")
-    i_max: float = param(6.0, unit="A", gt=0, doc="phase current limit (peak)")
-    torque_limit: float = param(4.2, unit="N·m", gt=0, doc="torque limit, healthy")
-    speed_max_rpm: float = param(1500.0, unit="rpm", gt=0, doc="speed reference clamp")
+    current_bandwidth_hz: float = param(500.0, unit="Hz", ge=1.0, le=5000.0,
+                                        doc="current-loop bandwidth; at most half the 10 kHz lowest sub-rate")
+    speed_bandwidth_hz: float = param(8.0, unit="Hz", ge=0.1, le=500.0,
+                                      doc="speed-loop natural frequency; 500 Hz: a tenth of the fastest current loop")
+    speed_damping: float = param(1.0, ge=0.1, le=10.0,
+                                 doc="speed-loop damping ratio; 0.1-10: from ringing to sluggish")
+    i_max: float = param(6.0, unit="A", ge=0.1, le=1000.0,
+                         doc="phase current limit (peak); 0.1-1000 A: drives of 10 W-100 kW")
+    torque_limit: float = param(4.2, unit="N·m", ge=0.01, le=1000.0,
+                                doc="torque limit, healthy; 1 kN·m: a 100 kW machine at 1000 rpm")
+    speed_max_rpm: float = param(1500.0, unit="rpm", ge=10.0, le=30000.0,
+                                 doc="speed reference clamp; within the machines' 10-30 000 rpm")
     vsi: Literal["averaged", "switching"] = param("averaged", doc="inverter model")
-    pwm_microsteps: int = param(40, gt=1, doc="switching model: micro-steps per PWM period")
+    pwm_microsteps: int = param(40, ge=2, le=1000,
+                               doc="switching model: micro-steps per PWM period; each costs a model step")
 
 
 @dataclass(frozen=True)
 class ThermalParams:
     """First-order winding thermal model C·dϑ/dt = P_cu − (ϑ − ϑamb)/Rth."""
 
-    r_th: float = param(1.5, unit="K/W", gt=0, doc="winding-to-ambient thermal resistance")
-    c_th: float = param(400.0, unit="J/K", gt=0, doc="winding + stator heat capacity")
-    t_ambient: float = param(25.0, unit="°C", doc="ambient temperature")
+    r_th: float = param(1.5, unit="K/W", ge=1e-3, le=100.0,
+                        doc="winding-to-ambient thermal resistance; 1 mK/W-100 K/W: 100 kW to 10 W")
+    c_th: float = param(400.0, unit="J/K", ge=1.0, le=1e6,
+                        doc="winding + stator heat capacity; 1 J/K-1 MJ/K: 2 g to 2 t of copper and iron")
+    t_ambient: float = param(25.0, unit="°C", ge=-40.0, le=60.0,
+                             doc="ambient temperature; −40-60 °C: industrial equipment's range")
 
 
 class DriveMode(IntEnum):

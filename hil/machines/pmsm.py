@@ -42,18 +42,29 @@ _K = np.arange(5)
 class PMSMParams:
     """Rated data and parameters of the 5-phase PMSM (Table II) plus the back-EMF harmonics."""
 
-    p_rated: float = param(300.0, unit="W", gt=0, doc="rated power (Table II)")
-    udc: float = param(60.0, unit="V", gt=0, doc="inverter DC-bus voltage (Table II)")
-    n_rated_rpm: float = param(1000.0, unit="rpm", gt=0, doc="rated speed (Table II)")
-    pole_pairs: int = param(3, gt=0, doc="pole-pair number p (Table II)")
-    rs: float = param(0.8, unit="ohm", gt=0, doc="stator resistance (Table II)")
-    l: float = param(1.1e-3, unit="H", gt=0, doc="phase self-inductance (Table II)")
-    m1: float = param(0.03e-3, unit="H", ge=0, doc="mutual, adjacent phases ±2π/5 (Table II)")
-    m2: float = param(0.22e-3, unit="H", ge=0, doc="mutual, phases at ±4π/5 (Table II)")
-    j: float = param(0.004, unit="kg·m²", gt=0, doc="rotor inertia (Table II)")
-    f: float = param(0.0024, unit="N·m·s/rad", ge=0, doc="viscous friction (Table II)")
-    psi1: float = param(0.0796, unit="Wb", gt=0, doc="magnet flux linkage, 1st harmonic peak")
-    psi3: float = param(0.0053, unit="Wb", ge=0, doc="magnet flux linkage, 3rd harmonic peak")
+    p_rated: float = param(300.0, unit="W", ge=10.0, le=1e5,
+                           doc="rated power (Table II); 10 W-100 kW: the machines of a lab bench")
+    udc: float = param(60.0, unit="V", ge=5.0, le=1500.0,
+                       doc="inverter DC-bus voltage (Table II); up to the 1.5 kV low-voltage DC limit")
+    n_rated_rpm: float = param(1000.0, unit="rpm", ge=10.0, le=30000.0,
+                               doc="rated speed (Table II); 10-30 000 rpm: electrical machines")
+    pole_pairs: int = param(3, ge=1, le=50, doc="pole-pair number p (Table II); 50: a large torque motor")
+    rs: float = param(0.8, unit="ohm", ge=1e-4, le=100.0,
+                      doc="stator resistance (Table II); 0.1 mohm-100 ohm: machines of 10 W-100 kW")
+    l: float = param(1.1e-3, unit="H", ge=1e-6, le=1.0,
+                     doc="phase self-inductance (Table II); 1 µH-1 H: machines of 10 W-100 kW")
+    m1: float = param(0.03e-3, unit="H", ge=0, le=1.0,
+                      doc="mutual, adjacent phases ±2π/5 (Table II); below the self-inductance's bound")
+    m2: float = param(0.22e-3, unit="H", ge=0, le=1.0,
+                      doc="mutual, phases at ±4π/5 (Table II); below the self-inductance's bound")
+    j: float = param(0.004, unit="kg·m²", ge=1e-5, le=10.0,
+                     doc="rotor inertia (Table II); 10⁻⁵-10 kg·m²: rotors of 10 W-100 kW")
+    f: float = param(0.0024, unit="N·m·s/rad", ge=0, le=10.0,
+                     doc="viscous friction (Table II); 10: a 100 kW machine losing it all at 1000 rpm")
+    psi1: float = param(0.0796, unit="Wb", ge=1e-4, le=10.0,
+                        doc="magnet flux linkage, 1st harmonic peak; 0.1 mWb-10 Wb: magnets of 10 W-100 kW")
+    psi3: float = param(0.0053, unit="Wb", ge=0, le=10.0,
+                        doc="magnet flux linkage, 3rd harmonic peak; bounded as the first")
 
     def __post_init__(self):
         lz, lm, ls = plane_inductances(self)

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from hil.config import param
+from hil.config import bounds, param
 from hil.units import KNOT_M_S
 
 # plain floats take the per-tick path; a tuple, built once (a union is rebuilt per call)
@@ -47,17 +47,28 @@ RN_MIN = 1.0e5  # below this the ITTC-1957 line is not used (held constant)
 class HullParams:
     """Resistance data of the hull; one of ``cw_curve`` and ``towing_tank`` must be given."""
 
-    length_m: float = param(unit="m", gt=0, doc="waterline length for Rn and Fn")
-    wetted_area_m2: float = param(unit="m^2", gt=0, doc="wetted surface S")
-    rho: float = param(1025.0, unit="kg/m^3", gt=0, doc="water density")
-    nu: float = param(1.19e-6, unit="m^2/s", gt=0, doc="kinematic viscosity of the water")
+    length_m: float = param(unit="m", ge=1.0, le=500.0,
+                            doc="waterline length for Rn and Fn; 1-500 m: a tank model to the longest ships")
+    wetted_area_m2: float = param(unit="m^2", ge=0.1, le=1e5,
+                                  doc="wetted surface S; 0.1-100 000 m²: a tank model to the largest ships")
+    rho: float = param(1025.0, unit="kg/m^3", ge=950.0, le=1250.0,
+                       doc="water density; liquid water, hot fresh (958) to Dead Sea brine (1240)")
+    nu: float = param(1.19e-6, unit="m^2/s", ge=2.5e-7, le=2e-6,
+                      doc="kinematic viscosity of the water; liquid water from 100 °C to 0 °C")
     cw_curve: tuple[tuple[float, float], ...] = param(
-        (), ge=0, doc="wave-resistance coefficient: [[Fn, Cw], ...], Fn increasing")
+        (), items=(bounds(ge=0, le=2.0), bounds(ge=0, le=0.1)),
+        doc="wave-resistance coefficient: [[Fn, Cw], ...], Fn increasing; Fn up to 2 (planing "
+            "beyond), Cw up to 0.1 (ten times a displacement hull's main hump)")
     towing_tank: tuple[tuple[float, float], ...] = param(
-        (), ge=0, doc="alternative: [[speed kt, Rt N], ...], speed increasing, > 0")
-    air_ca: float = param(0.0, ge=0, doc="aerodynamic drag coefficient Ca (0: off, as the paper)")
-    air_area_m2: float = param(0.0, unit="m^2", ge=0, doc="frontal area above water A")
-    air_rho: float = param(1.225, unit="kg/m^3", gt=0, doc="air density")
+        (), items=(bounds(unit="kt", ge=0, le=100.0), bounds(unit="N", ge=0, le=1e8)),
+        doc="alternative: [[speed kt, Rt N], ...], speed increasing, > 0; up to 100 kt and "
+            "100 MN (some twenty times the largest ship's resistance)")
+    air_ca: float = param(0.0, ge=0, le=2.0,
+                          doc="aerodynamic drag coefficient Ca (0: off, as the paper); a flat plate is ~1.2")
+    air_area_m2: float = param(0.0, unit="m^2", ge=0, le=1e4,
+                               doc="frontal area above water A; 10 000 m²: beyond the largest ships")
+    air_rho: float = param(1.225, unit="kg/m^3", ge=0.5, le=1.5,
+                           doc="air density; 0.5-1.5: from high altitude to −40 °C at sea level")
     # compiled in __post_init__
     _x: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _y: tuple[float, ...] = field(init=False, repr=False, compare=False)

@@ -32,11 +32,14 @@ __all__ = ["ShipParams", "SteadyState", "advance_speed", "ship_acceleration",
 class ShipParams:
     """Rigid-body and hull-propeller interaction data of the vessel."""
 
-    mass_kg: float = param(unit="kg", gt=0, doc="ship mass m (Table I: 351 t)")
-    length_m: float = param(unit="m", gt=0, doc="ship length (Table I), for the record")
-    breadth_m: float = param(unit="m", gt=0, doc="ship breadth (Table I), for the record")
-    t: float = param(ge=0, lt=1, doc="thrust deduction fraction")
-    w: float = param(ge=0, lt=1, doc="Taylor wake fraction (eq. 7)")
+    mass_kg: float = param(unit="kg", ge=1.0, le=1e9,
+                           doc="ship mass m (Table I: 351 t); 1 kg-1 Mt: a tank model to beyond the largest ship")
+    length_m: float = param(unit="m", ge=1.0, le=500.0,
+                            doc="ship length (Table I), for the record; as the hull's")
+    breadth_m: float = param(unit="m", ge=0.1, le=100.0,
+                             doc="ship breadth (Table I), for the record; the widest ships are ~70 m")
+    t: float = param(ge=0, lt=1, doc="thrust deduction fraction; at 1 the screw would push nothing")
+    w: float = param(ge=0, lt=1, doc="Taylor wake fraction (eq. 7); at 1 no water reaches the screw")
 
 
 class SteadyState(NamedTuple):

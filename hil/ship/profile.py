@@ -20,15 +20,25 @@ __all__ = ["PropulsionParams", "ShipProfile", "load_ship", "default_ship_path"]
 class PropulsionParams:
     """Full-scale propulsion motor and shaft of the reference system (§IV, Fig. 9)."""
 
-    rated_power_W: float = param(unit="W", gt=0, doc="rated power of the propulsion motor")
-    rated_speed_rpm: float = param(unit="rpm", gt=0, doc="rated (base) speed")
-    Jt: float = param(unit="kg*m^2", gt=0,
-                      doc="total rotating inertia: motor + shaft + propeller + entrained water")
-    f: float = param(unit="N*m*s/rad", ge=0, doc="viscous friction coefficient (eq. 16)")
-    torque_max_Nm: float = param(unit="N*m", gt=0, doc="torque limit of the drive")
-    torque_time_constant_s: float = param(unit="s", gt=0, doc="first-order torque loop")
+    rated_power_W: float = param(unit="W", ge=100.0, le=1e8,
+                                 doc="rated power of the propulsion motor; up to 100 MW (the largest are ~80 MW)")
+    rated_speed_rpm: float = param(unit="rpm", ge=10.0, le=5000.0,
+                                   doc="rated (base) speed; propeller shafts turn 50-2000 rpm")
+    Jt: float = param(unit="kg*m^2", ge=1e-3, le=1e7,
+                      doc="total rotating inertia: motor + shaft + propeller + entrained water; "
+                          "10⁻³-10⁷ kg·m²: a model screw to the largest shaft lines")
+    f: float = param(unit="N*m*s/rad", ge=0, le=1e6,
+                     doc="viscous friction coefficient (eq. 16); below what takes the rated torque at "
+                         "rated speed (checked)")
+    torque_max_Nm: float = param(unit="N*m", ge=0.1, le=1e8,
+                                 doc="torque limit of the drive; at least the rated torque (checked)")
+    torque_time_constant_s: float = param(unit="s", ge=1e-4, le=10.0,
+                                          doc="first-order torque loop; 0.1 ms-10 s: current loops of any drive")
 
     def __post_init__(self) -> None:
+        if self.f * self.rated_speed_rad_s >= self.rated_torque_Nm:
+            raise ValueError(f"f {self.f:g} N*m*s/rad takes {self.f * self.rated_speed_rad_s:.0f} N*m at "
+                             f"rated speed, all the rated torque {self.rated_torque_Nm:.0f} N*m")
         if self.torque_max_Nm < self.rated_torque_Nm:
             raise ValueError(f"torque_max_Nm {self.torque_max_Nm:g} is below the rated torque "
                              f"{self.rated_torque_Nm:.0f} N*m (rated_power_W / rated speed)")

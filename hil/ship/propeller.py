@@ -204,11 +204,13 @@ _RN_BASE = 2.0e6
 class PropellerParams:
     """A Wageningen B-series screw (Table I of the paper) and its compiled open-water curves."""
 
-    D: float = param(unit="m", gt=0, doc="propeller diameter Dp")
+    D: float = param(unit="m", ge=0.05, le=15.0,
+                     doc="propeller diameter Dp; 5 cm-15 m: model screws to the largest ships' (~11 m)")
     Z: int = param(ge=2, le=7, doc="number of blades (polynomial range 2-7)")
     pd: float = param(ge=0.5, le=1.4, doc="pitch ratio P/D (polynomial range 0.5-1.4)")
     ae_a0: float = param(ge=0.3, le=1.05, doc="expanded blade area ratio Ae/A0 (0.3-1.05)")
-    rho: float = param(1025.0, unit="kg/m^3", gt=0, doc="water density")
+    rho: float = param(1025.0, unit="kg/m^3", ge=950.0, le=1250.0,
+                       doc="water density; liquid water, hot fresh (958) to Dead Sea brine (1240)")
     reynolds_correction: bool = param(False, doc="add ΔKT, ΔKQ of Oosterveld & van Oossanen")
     reynolds_number: float = param(_RN_BASE, ge=_RN_BASE, le=1e10,
                                    doc="blade Rn at 0.75R the correction is evaluated at")
