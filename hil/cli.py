@@ -62,7 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a bad argument (its line is printed), --help, --version
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
@@ -130,6 +133,12 @@ def duration_s(text: str) -> float:
     """--duration of a run: more than 0 s, at most the longest cycle (hil.cycles.MAX_CYCLE_S)."""
     from hil.cycles import MAX_CYCLE_S
     return number(unit="s", gt=0, le=MAX_CYCLE_S)(text)
+
+
+#: --cpu: a CPU of the kernel's affinity mask, which holds 0-1023 (CPU_SETSIZE)
+cpu_index = number(int, ge=0, le=1023)
+#: a bus-load limit: a fraction of the bit rate
+load_fraction = number(gt=0, le=1)
 
 
 def add_bus_argument(parser: argparse.ArgumentParser, required: bool = False) -> None:

@@ -10,7 +10,7 @@ from drivers.dbc import load_protocol
 from hil.bench.emulator import Emulator
 from hil.bench.process import serve
 from hil.bench.profile import load_bench
-from hil.cli import add_bus_argument, number
+from hil.cli import add_bus_argument, cpu_index, number
 from hil.cycles import MAX_CYCLE_S
 from hil.host.config import HostFile, load_host_file
 from hil.host.rt import release, request_realtime
@@ -20,8 +20,6 @@ from hil.scenario import NO_FAULTS, load_scenario
 
 # A watchdog slower than a second leaves the shaft driven that long by a host that has died.
 MAX_WATCHDOG_MS = 1000.0
-# The kernel's affinity mask holds CPUs 0-1023 (CPU_SETSIZE).
-MAX_CPU = 1023
 
 
 def add_parser(sub) -> None:
@@ -56,7 +54,7 @@ def add_parser(sub) -> None:
     p.add_argument("--idle-exit", type=number(unit="s", gt=0, le=MAX_CYCLE_S), default=None,
                    metavar="S", help="exit after S seconds without any frame (a day at most)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO/mlockall")
-    p.add_argument("--cpu", type=number(int, ge=0, le=MAX_CPU), default=None,
+    p.add_argument("--cpu", type=cpu_index, default=None,
                    help="pin the emulator to this CPU")
     p.set_defaults(func=run)
 

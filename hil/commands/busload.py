@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 
 from drivers.busload import DEFAULT_LIMIT, check_bus_load
+from hil.cli import load_fraction, number
+from hil.host.config import HostFile
 
 
 def add_parser(subparsers) -> None:
@@ -14,11 +16,12 @@ def add_parser(subparsers) -> None:
                     "drivers/bench.dbc at a host tick rate and bit rate; exit 2 above the limit.",
         epilog="example: hil busload --rate 1000 --bitrate 1000000   (about 42 %)",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+    p.add_argument("--rate", type=number(like=(HostFile, "rate_hz")), default=None, metavar="HZ",
                    help="host tick rate (default: the DBC's NominalTickRate)")
-    p.add_argument("--bitrate", type=int, default=None, metavar="B",
+    # classic CAN: 1 Mbit/s at most (ISO 11898-1); 5 kbit/s the slowest rate controllers offer
+    p.add_argument("--bitrate", type=number(int, ge=5000, le=1_000_000), default=None, metavar="B",
                    help="bit rate in bit/s (default: the DBC's Baudrate)")
-    p.add_argument("--limit", type=float, default=DEFAULT_LIMIT,
+    p.add_argument("--limit", type=load_fraction, default=DEFAULT_LIMIT,
                    help=f"largest acceptable load as a fraction (default {DEFAULT_LIMIT})")
     p.set_defaults(func=run)
 

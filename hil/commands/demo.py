@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from hil.cli import duration_s
 from hil.demo import run_demo
 from hil.session import open_session
 
@@ -21,7 +22,7 @@ def add_parser(sub) -> None:
     p.add_argument("--cycle", default="maneuver_120s", help="navigation cycle (default: maneuver_120s)")
     p.add_argument("--scenario", default="open_phase_1",
                    help="fault scenario (default: open_phase_1: phase 1 opens, then reconfiguration)")
-    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--duration", type=duration_s, default=None, help="stop after this many seconds")
     p.add_argument("--out", type=Path, default=Path("runs") / "demo", help="run directory (default: runs/demo)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling")
     p.set_defaults(func=run)

@@ -11,7 +11,7 @@ from rich.live import Live
 from rich.table import Table
 
 from drivers.bus import open_bus, parse_spec
-from hil.cli import add_bus_argument
+from hil.cli import add_bus_argument, duration_s
 from hil.monitor import TrafficView
 
 
@@ -23,7 +23,8 @@ def add_parser(sub) -> None:
         epilog="example: hil monitor --bus socketcan:vcan0",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     add_bus_argument(p)
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=duration_s, default=None, metavar="S",
+                   help="stop after S seconds (a day at most)")
     p.set_defaults(func=run)
 
 

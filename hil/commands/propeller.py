@@ -6,8 +6,9 @@ import argparse
 import dataclasses
 import sys
 
+from hil.cli import number
 from hil.config import build
-from hil.errors import ConfigError
+from hil.figures import plot_file
 from hil.ship.curves import open_water_table
 from hil.ship.profile import load_ship
 from hil.ship.propeller import PropellerParams
@@ -22,11 +23,15 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ship", default="ship", metavar="FILE",
                    help="ship profile (name or YAML path; default: profiles/ship.yaml)")
-    p.add_argument("--z", type=int, help="number of blades Z (2-7)")
-    p.add_argument("--pd", type=float, help="pitch ratio P/D (0.5-1.4)")
-    p.add_argument("--ae", type=float, help="blade area ratio Ae/A0 (0.3-1.05)")
-    p.add_argument("--points", type=int, default=51, help="number of J values (default 51)")
-    p.add_argument("--plot", metavar="FILE", help="also draw the curves to this image file")
+    p.add_argument("--z", type=number(like=(PropellerParams, "Z")), help="number of blades Z (2-7)")
+    p.add_argument("--pd", type=number(like=(PropellerParams, "pd")), help="pitch ratio P/D (0.5-1.4)")
+    p.add_argument("--ae", type=number(like=(PropellerParams, "ae_a0")),
+                   help="blade area ratio Ae/A0 (0.3-1.05)")
+    # 10 000 J values resolve the curves far finer than the polynomials' 4 digits
+    p.add_argument("--points", type=number(int, ge=2, le=10_000), default=51,
+                   help="number of J values (default 51, at most 10 000)")
+    p.add_argument("--plot", type=plot_file, metavar="FILE",
+                   help="also draw the curves to this image file (.png, .svg, .pdf, ...)")
     p.set_defaults(func=run)
 
 
@@ -37,8 +42,6 @@ def run(args) -> int:
     if overrides:  # range-checked like the profile; errors name "command line" and the key
         fields = {f.name: getattr(prop, f.name) for f in dataclasses.fields(prop) if f.init}
         prop = build(PropellerParams, fields | overrides, "command line")
-    if args.points < 2:
-        raise ConfigError("command line", "--points", f"expected >= 2, got {args.points}")
     table = open_water_table(prop, args.points)
     out = sys.stdout
     out.write("J,KT,KQ,eta0\n")

@@ -6,7 +6,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hil.cli import number
 from hil.replay.progress import trace_progress
+
+# a thousandth to a thousand times the recorded pace
+playback_speed = number(ge=0.001, le=1000)
 
 EPILOG = """examples:
   hil replay check runs/sil/frames.blf
@@ -52,10 +56,10 @@ def add_parser(sub) -> None:
     _bus_arg(lv, required=False)
     lv.add_argument("--bench", default=None,
                     help="in-process emulator: bench profile instead of the recorded one")
-    lv.add_argument("--speed", type=float, default=1.0, help="over a bus: playback speed")
-    lv.add_argument("--tol-speed", type=float, default=0.0, metavar="RPM",
+    lv.add_argument("--speed", type=playback_speed, default=1.0, help="over a bus: playback speed")
+    lv.add_argument("--tol-speed", type=number(unit="rpm", ge=0, le=3000), default=0.0, metavar="RPM",
                     help="speed difference counted as divergence (default: any)")
-    lv.add_argument("--tol-torque", type=float, default=0.0, metavar="NM",
+    lv.add_argument("--tol-torque", type=number(unit="N·m", ge=0, le=1000), default=0.0, metavar="NM",
                     help="torque difference counted as divergence (default: any)")
     lv.set_defaults(func=run_live)
 
@@ -80,8 +84,10 @@ def _bus_arg(p, required: bool) -> None:
 
 
 def _play_args(p) -> None:
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1)")
-    p.add_argument("--loop", type=int, default=1, metavar="N", help="play N times")
+    p.add_argument("--speed", type=playback_speed, default=1.0,
+                   help="playback speed factor (default 1, 0.001 to 1000)")
+    p.add_argument("--loop", type=number(int, ge=1, le=1_000_000), default=1, metavar="N",
+                   help="play N times")
     p.add_argument("--window", default=None, metavar="START:END",
                    help="seconds from the trace's first frame (either side may be empty)")
     who = p.add_mutually_exclusive_group()

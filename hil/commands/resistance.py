@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.errors import ConfigError
+from hil.cli import number
+from hil.figures import plot_file
 from hil.ship.curves import resistance_table
 from hil.ship.profile import load_ship
 
@@ -18,18 +19,18 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ship", default="ship", metavar="FILE",
                    help="ship profile (name or YAML path; default: profiles/ship.yaml)")
-    p.add_argument("--max-kt", type=float, default=12.0, help="highest speed, kt (default 12)")
-    p.add_argument("--step-kt", type=float, default=0.5, help="speed step, kt (default 0.5)")
-    p.add_argument("--plot", metavar="FILE", help="also draw Rt(Vs) to this image file")
+    # 100 kt: beyond any displacement hull; a 0.001 kt step gives at most 100 001 rows
+    p.add_argument("--max-kt", type=number(unit="kt", gt=0, le=100), default=12.0,
+                   help="highest speed, kt (default 12, at most 100)")
+    p.add_argument("--step-kt", type=number(unit="kt", ge=0.001, le=100), default=0.5,
+                   help="speed step, kt (default 0.5, at least 0.001)")
+    p.add_argument("--plot", type=plot_file, metavar="FILE",
+                   help="also draw Rt(Vs) to this image file (.png, .svg, .pdf, ...)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     hull = load_ship(args.ship).hull
-    for key, value in (("--max-kt", args.max_kt), ("--step-kt", args.step_kt)):
-        if not value > 0 or value > 100:
-            raise ConfigError("command line", key,
-                              f"expected a speed in (0, 100] kt, got {value:g}")
     table = resistance_table(hull, args.max_kt, args.step_kt)
     out = sys.stdout
     out.write("speed_kt,rt_N,pe_W\n")

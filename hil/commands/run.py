@@ -8,7 +8,7 @@ from pathlib import Path
 
 from drivers.bus import open_bus, parse_spec
 from drivers.host import HostDrivers
-from hil.cli import add_bus_argument, add_session_arguments
+from hil.cli import add_bus_argument, add_session_arguments, cpu_index, load_fraction
 from hil.record import FRAME_FORMATS
 from hil.runner import host_receive_ids, run_host
 from hil.report import write_report
@@ -32,9 +32,10 @@ def add_parser(sub) -> None:
     p.add_argument("--format", choices=FRAME_FORMATS, default="blf", help="frame log format")
     p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/run-CYCLE)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO/mlockall")
-    p.add_argument("--cpu", type=int, default=None, help="pin the host to this CPU")
+    p.add_argument("--cpu", type=cpu_index, default=None, help="pin the host to this CPU")
     p.add_argument("--dma-latency", action="store_true", help="hold /dev/cpu_dma_latency at 0")
-    p.add_argument("--busload-limit", type=float, default=0.7, help="refuse above this worst-case load")
+    p.add_argument("--busload-limit", type=load_fraction, default=0.7,
+                   help="refuse above this worst-case load (a fraction, at most 1)")
     p.set_defaults(func=run)
 
 

@@ -9,7 +9,9 @@ from pathlib import Path
 from hil.bench.emulator import Emulator
 from hil.cli import add_session_arguments
 from hil.compare import compare, reference_run
+from hil.errors import HilError
 from hil.figures import overlay_figure, time_figures
+from hil.host.supervisor import Mode
 from hil.host.tick import HostTick
 from hil.manifest import manifest
 from hil.progress import progress_bar
@@ -55,10 +57,17 @@ def run(args) -> int:
     out = args.out or Path("runs") / f"sil-{session.cycle.name}"
     run_directory(out)
     result, wall = sil_run(session, args, out)
+    host = result.host
+    if not (result.signals.as_dict()["mode"] == Mode.RUN).any():
+        # nothing ran that the reference could be compared with: say where it stopped
+        result.signals.write_csv(out / "signals.csv")
+        raise HilError(f"sil {session.cycle.name}: the host recorded nothing in RUN to compare: "
+                       f"it ended in {host.mode.name} after {result.ticks:,} ticks"
+                       f"{' (' + host.reason + ')' if host.reason else ''}; signals.csv in {out}")
     summary = write_outputs(result, session, out, wall, args)
     if not args.no_figures:
         write_report(out)
-    c, host = summary["comparison"], result.host
+    c = summary["comparison"]
     print(f"sil {session.cycle.name} ({session.scenario.name}, "
           f"{session.settings.emulation.estimator} estimator): {result.ticks:,} ticks in {wall:.1f} s "
           f"({summary['real_time_factor']:.1f}× real time); ended {host.mode.name}"
@@ -72,7 +81,11 @@ def sil_run(session, args, out):
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
-    limit = int((host.duration + 30.0) / settings.dt)
+    # the longest a run can take: waiting for the controllers, settling, arming, the cycle,
+    # stopping; then it has ended by itself, in SAFE or FAULT
+    s = settings.supervisor
+    limit = (s.start_timeout_ticks + s.settle_ticks + s.arm_ticks + s.stop_timeout_ticks
+             + int(host.duration / settings.dt) + 100)
     recorder = FrameRecorder(out / "frames.blf") if args.trace else None
     t0 = time.perf_counter()
     try:

@@ -11,6 +11,7 @@ from hil.figures import resistance_figure, time_figures
 from hil.plant import ShipPlant, load_plant
 from hil.progress import progress_bar
 from hil.ship.curves import resistance_table
+from hil.cli import number
 from hil.config import build
 from hil.report import write_report
 from hil.results import run_directory, write_json
@@ -27,7 +28,8 @@ def add_parser(sub) -> None:
     p.add_argument("--ship", default="ship", help="ship profile (name or YAML path; default: ship)")
     p.add_argument("--cycle", default="danish_seine", help="navigation cycle (default: danish_seine)")
     p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/simulate-CYCLE)")
-    p.add_argument("--dt", type=float, default=SimOptions.dt, help="integration step, s")
+    p.add_argument("--dt", type=number(like=(SimOptions, "dt")), default=SimOptions.dt,
+                   help="integration step, s (1 ms to 0.1 s)")
     p.add_argument("--torque-loop", choices=("ideal", "first_order"), default="ideal")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=run)

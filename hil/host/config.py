@@ -49,6 +49,11 @@ class SupervisorFile:
     stop_timeout_s: float = param(5.0, unit="s", gt=0, le=600,
                                   doc="STOPPING ends in SAFE after this; 10 min at most")
 
+    def __post_init__(self) -> None:
+        if self.settle_s >= self.start_timeout_s:  # the supervisor settles within the timeout
+            raise ValueError(f"settle_s {self.settle_s:g} s must be shorter than start_timeout_s "
+                             f"{self.start_timeout_s:g} s, within which the links must settle")
+
 
 @dataclass(frozen=True)
 class RecordFile:

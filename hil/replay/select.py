@@ -18,10 +18,14 @@ def parse_ids(text: str, protocol: Protocol | None = None, what: str = "--only")
     ids = set()
     for part in filter(None, (p.strip() for p in text.split(","))):
         try:
-            ids.add(int(part, 0))
-            continue
+            frame_id = int(part, 0)
         except ValueError:
             pass
+        else:
+            if not 0 <= frame_id <= 0x1FFFFFFF:
+                raise ConfigError(what, None, f"{part!r} is no CAN frame ID (0 to 0x1FFFFFFF)")
+            ids.add(frame_id)
+            continue
         spec = next((f for f in protocol.frames if f.name == part), None) if protocol else None
         if spec is None:
             raise ConfigError(what, None, f"{part!r} is neither a frame ID nor a frame of the DBC")

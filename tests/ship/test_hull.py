@@ -92,7 +92,7 @@ def test_resistance_is_zero_at_rest_and_rises_with_speed():
     ({"towing_tank": [[5.0, 3000.0]]}, "give exactly one of cw_curve"),
     ({"cw_curve": [[0.2, 0.001], [0.1, 0.002]]}, "must increase strictly"),
     ({"cw_curve": [[0.1, -0.001]]}, r"cw_curve\[0\]\[1\]: expected >= 0"),
-    ({"nu": 0.0}, "hull.nu: expected > 0"),
+    ({"nu": 0.0}, "hull.nu: expected >= 2.5e-07"),
 ])
 def test_hull_table_errors_are_config_errors(kw, message):
     with pytest.raises(ConfigError, match=message):

@@ -47,7 +47,7 @@ def _drop(section, key):
 CASES = [
     (_drop("hull", "wetted_area_m2"), "hull.wetted_area_m2: missing"),
     (_set("ship", "mass_kg", "heavy"), "ship.mass_kg: expected a number in kg, got str 'heavy'"),
-    (_set("ship", "mass_kg", -351000), "ship.mass_kg: expected > 0 kg, got -351000"),
+    (_set("ship", "mass_kg", -351000), "ship.mass_kg: expected >= 1 kg, got -351000"),
     (_set("propeller", "pd", 1.6), "propeller.pd: expected <= 1.4, got 1.6"),
     (_set("propeller", "Z", 4.5), "propeller.Z: expected an integer, got float 4.5"),
     (_set("ship", "tt", 0.1), "ship.tt: unknown key"),
@@ -89,7 +89,8 @@ def test_propeller_command_prints_fig_3_from_zero_to_zero_thrust(capsys, tmp_pat
 
 def test_propeller_command_overrides_are_range_checked(capsys):
     assert main(["propeller", "--pd", "1.6"]) == 2
-    assert capsys.readouterr().err == "hil: command line: pd: expected <= 1.4, got 1.6\n"
+    assert capsys.readouterr().err == ("hil propeller: argument --pd: expected <= 1.4, got 1.6 "
+                                       "(see hil propeller --help)\n")
     assert main(["propeller", "--z", "3", "--pd", "1.2", "--ae", "0.5", "--points", "3"]) == 0
     assert capsys.readouterr().out.startswith("J,KT,KQ,eta0\n0.0000,")
 
