@@ -13,6 +13,7 @@ from typing import Callable, Literal
 
 from hil.config import param
 from hil.cycles import Cycle
+from hil.errors import HilError
 from hil.machines.pi import PIGains, pi_step
 from hil.plant import ShipPlant
 from hil.results import CORE_COLUMNS, SignalTable
@@ -75,4 +76,9 @@ def simulate(plant: ShipPlant, cycle: Cycle, opts: SimOptions = SimOptions(),
                 progress(t)
         omega += dt * (torque - qp - f * omega) / jt
         vs = ship_speed_step(vs, tp, rt, dt)
+        if not (math.isfinite(omega) and math.isfinite(vs)):
+            raise HilError(f"the full-scale model diverged at t = {t:.2f} s: a step of {dt:g} s "
+                           f"is too long for a shaft of Jt {jt:g} kg·m² and a ship of "
+                           f"{plant.profile.ship.mass_kg:g} kg (a smaller step, or a heavier "
+                           "shaft or ship)")
     return table

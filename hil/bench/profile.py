@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,13 @@ class BenchParams:
                                    doc="electrical sub-rate floor; substeps = ceil(rate·dt). 1 MHz "
                                        "is 1000 substeps a 1 ms tick, far slower than real time")
     electrical: bool = param(True, doc="false: ideal torque loops (mechanical model only)")
+
+    def __post_init__(self) -> None:
+        d = self.drive  # the drive's speed-loop gain kp = 2ζωn·Jb − fb must be positive
+        if 2 * d.speed_damping * 2 * math.pi * d.speed_bandwidth_hz * self.jb <= self.fb:
+            raise ValueError(f"drive: a speed loop of {d.speed_bandwidth_hz:g} Hz, damping "
+                             f"{d.speed_damping:g} cannot overcome the bench friction "
+                             f"{self.fb:g} N·m·s/rad: raise speed_bandwidth_hz or speed_damping")
 
     @property
     def jb(self) -> float:

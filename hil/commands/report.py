@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hil.errors import ConfigError
 from hil.report import write_report
 
 
@@ -27,6 +28,14 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    out = write_report(args.run_dir, args.out, reference=not args.no_reference)
+    try:
+        out = write_report(args.run_dir, args.out, reference=not args.no_reference)
+    except (TypeError, AttributeError, KeyError, IndexError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        # the files are JSON and CSV, but not of the shape this program writes (a value where
+        # a table belongs, text where a number does); --debug shows where the page tripped
+        raise ConfigError(args.run_dir, None, "summary.json or manifest.json is not one this "
+                                              f"program wrote ({type(exc).__name__}: {exc})") from exc
     print(f"report of {args.run_dir} → {out} ({out.stat().st_size / 1e3:,.0f} kB)")
     return 0
