@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from hil.bench.emulator import Emulator
-from hil.cli import add_session_arguments
+from hil.cli import add_session_arguments, number
 from hil.compare import compare, reference_run
 from hil.errors import HilError
 from hil.figures import overlay_figure, time_figures
@@ -31,24 +31,13 @@ def add_parser(sub) -> None:
         epilog="example: hil sil --cycle maneuver_120s --scenario open_phase_1 --out runs/sil",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     add_session_arguments(p)
-    p.add_argument("--delay", type=_ticks, default=0, metavar="TICKS",
-                   help="extra feedback delay, ticks (loop-delay study)")
+    p.add_argument("--delay", type=number(int, ge=0, le=50), default=0, metavar="TICKS",
+                   help="extra feedback delay, ticks (loop-delay study; 0 to 50)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
     p.add_argument("--trace", action="store_true", help="also write frames.blf")
     p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/sil-CYCLE)")
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=run)
-
-
-def _ticks(text: str) -> int:
-    """--delay: 0 to 50 extra ticks."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of ticks, got {text!r}") from None
-    if not 0 <= n <= 50:
-        raise argparse.ArgumentTypeError(f"expected 0 to 50 ticks, got {n}")
-    return n
 
 
 def run(args) -> int:
