@@ -82,7 +82,8 @@ class DriveControlParams:
     current_bandwidth_hz: float = param(500.0, unit="Hz", ge=1.0, le=5000.0,
                                         doc="current-loop bandwidth; at most half the 10 kHz lowest sub-rate")
     speed_bandwidth_hz: float = param(8.0, unit="Hz", ge=0.1, le=500.0,
-                                      doc="speed-loop natural frequency; 500 Hz: a tenth of the fastest current loop")
+                                      doc="speed-loop natural frequency; 500 Hz: a tenth of the "
+                                          "fastest current loop")
     speed_damping: float = param(1.0, ge=0.1, le=10.0,
                                  doc="speed-loop damping ratio; 0.1-10: from ringing to sluggish")
     i_max: float = param(6.0, unit="A", ge=0.1, le=1000.0,

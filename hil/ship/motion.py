@@ -33,7 +33,8 @@ class ShipParams:
     """Rigid-body and hull-propeller interaction data of the vessel."""
 
     mass_kg: float = param(unit="kg", ge=1.0, le=1e9,
-                           doc="ship mass m (Table I: 351 t); 1 kg-1 Mt: a tank model to beyond the largest ship")
+                           doc="ship mass m (Table I: 351 t); 1 kg-1 Mt: a tank model to beyond "
+                               "the largest ship")
     length_m: float = param(unit="m", ge=1.0, le=500.0,
                             doc="ship length (Table I), for the record; as the hull's")
     breadth_m: float = param(unit="m", ge=0.1, le=100.0,

@@ -21,7 +21,8 @@ class PropulsionParams:
     """Full-scale propulsion motor and shaft of the reference system (§IV, Fig. 9)."""
 
     rated_power_W: float = param(unit="W", ge=100.0, le=1e8,
-                                 doc="rated power of the propulsion motor; up to 100 MW (the largest are ~80 MW)")
+                                 doc="rated power of the propulsion motor; up to 100 MW (the "
+                                     "largest are ~80 MW)")
     rated_speed_rpm: float = param(unit="rpm", ge=10.0, le=5000.0,
                                    doc="rated (base) speed; propeller shafts turn 50-2000 rpm")
     Jt: float = param(unit="kg*m^2", ge=1e-3, le=1e7,
@@ -33,7 +34,8 @@ class PropulsionParams:
     torque_max_Nm: float = param(unit="N*m", ge=0.1, le=1e8,
                                  doc="torque limit of the drive; at least the rated torque (checked)")
     torque_time_constant_s: float = param(unit="s", ge=1e-4, le=10.0,
-                                          doc="first-order torque loop; 0.1 ms-10 s: current loops of any drive")
+                                          doc="first-order torque loop; 0.1 ms-10 s: current "
+                                              "loops of any drive")
 
     def __post_init__(self) -> None:
         if self.f * self.rated_speed_rad_s >= self.rated_torque_Nm:
