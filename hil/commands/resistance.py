@@ -19,9 +19,10 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ship", default="ship", metavar="FILE",
                    help="ship profile (name or YAML path; default: profiles/ship.yaml)")
-    # 100 kt: beyond any displacement hull; a 0.001 kt step gives at most 100 001 rows
-    p.add_argument("--max-kt", type=number(unit="kt", gt=0, le=100), default=12.0,
-                   help="highest speed, kt (default 12, at most 100)")
+    # 0.1-100 kt: a curve, up to beyond any displacement hull; a 0.001 kt step gives at most
+    # 100 001 rows
+    p.add_argument("--max-kt", type=number(unit="kt", ge=0.1, le=100), default=12.0,
+                   help="highest speed, kt (default 12, 0.1 to 100)")
     p.add_argument("--step-kt", type=number(unit="kt", ge=0.001, le=100), default=0.5,
                    help="speed step, kt (default 0.5, at least 0.001)")
     p.add_argument("--plot", type=plot_file, metavar="FILE",
