@@ -82,6 +82,7 @@ ARGUMENTS = [
     (["propeller", "--points", "10000000000"], "--points", "expected <= 10000"),
     (["propeller", "--plot", "x.xyz"], "--plot", "x.xyz", ".png"),           # was: a traceback
     (["resistance", "--step-kt", "1e-12"], "--step-kt", "expected >= 0.001 kt"),
+    (["resistance", "--max-kt", "1e-300"], "--max-kt", "expected >= 0.1 kt"),
     (["resistance", "--plot", "fig4.nope"], "--plot", ".svg"),
     (["busload", "--rate", "1e-300"], "--rate", "expected >= 100 Hz"),
     (["busload", "--bitrate", "0"], "--bitrate", "expected >= 5000"),
