@@ -171,7 +171,7 @@ def test_loads_are_continuous_across_the_model_boundaries(omega, va):
     ("pd", 0.4, "pd: expected >= 0.5, got 0.4"),
     ("Z", 8, "Z: expected <= 7, got 8"),
     ("ae_a0", 1.2, "ae_a0: expected <= 1.05, got 1.2"),
-    ("D", -0.9, "D: expected > 0 m, got -0.9"),
+    ("D", -0.9, "D: expected >= 0.05 m, got -0.9"),
 ])
 def test_parameters_outside_the_polynomial_range_are_config_errors(key, value, message):
     data = {"D": 0.9, "Z": 4, "pd": 0.9, "ae_a0": 0.8} | {key: value}
