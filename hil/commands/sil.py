@@ -7,9 +7,11 @@ import time
 from pathlib import Path
 
 from hil.bench.emulator import Emulator
-from hil.cli import add_session_arguments
+from hil.cli import add_session_arguments, number
 from hil.compare import compare, reference_run
+from hil.errors import HilError
 from hil.figures import overlay_figure, time_figures
+from hil.host.supervisor import Mode
 from hil.host.tick import HostTick
 from hil.manifest import manifest, trace_record
 from hil.progress import progress_bar
@@ -29,24 +31,13 @@ def add_parser(sub) -> None:
         epilog="example: hil sil --cycle maneuver_120s --scenario open_phase_1 --out runs/sil",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     add_session_arguments(p)
-    p.add_argument("--delay", type=_ticks, default=0, metavar="TICKS",
-                   help="extra feedback delay, ticks (loop-delay study)")
+    p.add_argument("--delay", type=number(int, ge=0, le=50), default=0, metavar="TICKS",
+                   help="extra feedback delay, ticks (loop-delay study; 0 to 50)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
     p.add_argument("--trace", action="store_true", help="also write frames.blf")
     p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/sil-CYCLE)")
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=run)
-
-
-def _ticks(text: str) -> int:
-    """--delay: 0 to 50 extra ticks."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of ticks, got {text!r}") from None
-    if not 0 <= n <= 50:
-        raise argparse.ArgumentTypeError(f"expected 0 to 50 ticks, got {n}")
-    return n
 
 
 def run(args) -> int:
@@ -55,10 +46,17 @@ def run(args) -> int:
     out = args.out or Path("runs") / f"sil-{session.cycle.name}"
     run_directory(out)
     result, wall, trace = sil_run(session, args, out)
+    host = result.host
+    if not (result.signals.as_dict()["mode"] == Mode.RUN).any():
+        # nothing ran that the reference could be compared with: say where it stopped
+        result.signals.write_csv(out / "signals.csv")
+        raise HilError(f"sil {session.cycle.name}: the host recorded nothing in RUN to compare: "
+                       f"it ended in {host.mode.name} after {result.ticks:,} ticks"
+                       f"{' (' + host.reason + ')' if host.reason else ''}; signals.csv in {out}")
     summary = write_outputs(result, session, out, wall, args, trace)
     if not args.no_figures:
         write_report(out)
-    c, host = summary["comparison"], result.host
+    c = summary["comparison"]
     print(f"sil {session.cycle.name} ({session.scenario.name}, "
           f"{session.settings.emulation.estimator} estimator): {result.ticks:,} ticks in {wall:.1f} s "
           f"({summary['real_time_factor']:.1f}× real time); ended {host.mode.name}"
@@ -72,7 +70,11 @@ def sil_run(session, args, out):
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
-    limit = int((host.duration + 30.0) / settings.dt)
+    # the longest a run can take: waiting for the controllers, settling, arming, the cycle,
+    # stopping; then it has ended by itself, in SAFE or FAULT
+    s = settings.supervisor
+    limit = (s.start_timeout_ticks + s.settle_ticks + s.arm_ticks + s.stop_timeout_ticks
+             + int(host.duration / settings.dt) + 100)
     recorder = FrameRecorder(out / "frames.blf") if args.trace else None
     t0 = time.perf_counter()
     try:
