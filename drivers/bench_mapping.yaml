@@ -32,3 +32,8 @@ load:               # DC-load controller feedback
 
 estop:
   reason: ESTOP.Reason
+
+receipt:            # HOST_RECEIPT, after HOST_CMD: which frames the host drained this tick
+  tick: HOST_RECEIPT.Tick
+  drained: HOST_RECEIPT.Drained
+  digest: HOST_RECEIPT.LastDigest

@@ -6,6 +6,7 @@ The host tick calls, once per tick k::
         host.receive(msg, k)                     # -> Verdict; only good frames are used
     fb = host.feedback(k)                        # SI values, ages, link states
     msg = host.command(k, speed_ref, tl, drive_enable, load_enable, ftc_enable)
+    rcpt = host.receipt(k)                       # sent right after the command (None: not mapped)
 
 Domain values are SI (rad/s, N·m, A, V); the conversion to the DBC's units is driven by the DBC
 unit strings (:mod:`drivers.si`) through a :class:`~drivers.mapping.DriverMapping` (the bench's
@@ -16,6 +17,7 @@ frame of its main (fastest) feedback frame is older than ``timeout_ticks`` × th
 from __future__ import annotations
 
 import enum
+from binascii import crc_hqx
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
@@ -31,6 +33,20 @@ from drivers.plausibility import Bound, Compiled, Proportional, Rule, Step
 from drivers.receiver import CommandWindow, Verdict
 
 DEFAULT_TIMEOUT_TICKS = 3
+# SocketCAN can_id flags (linux/can.h), part of what HOST_RECEIPT.LastDigest covers
+_EFF_FLAG, _RTR_FLAG, _ERR_FLAG = 0x80000000, 0x40000000, 0x20000000
+
+
+def frame_digest(msg) -> int:
+    """HOST_RECEIPT.LastDigest of a frame (``can.Message`` or ``(arbitration_id, data)``):
+    CRC-16/CCITT-FALSE of its SocketCAN can_id, 4 bytes big-endian, then its data bytes."""
+    if isinstance(msg, tuple):
+        can_id, data = msg[0], msg[1]
+    else:
+        can_id = msg.arbitration_id | (_EFF_FLAG if msg.is_extended_id else 0) \
+            | (_RTR_FLAG if msg.is_remote_frame else 0) | (_ERR_FLAG if msg.is_error_frame else 0)
+        data = msg.data
+    return crc_hqx(data, crc_hqx(can_id.to_bytes(4, "big"), 0xFFFF))
 
 
 class Link(enum.Enum):
@@ -176,8 +192,16 @@ class HostDrivers(Node):
         self.drive = _Controller(self.mapping.drive, codec, timeout_ticks)
         self.load = _Controller(self.mapping.load, codec, timeout_ticks)
         consumes = tuple(dict.fromkeys(self.drive.frames + self.load.frames))
-        sends = self.mapping.command_frames + self.mapping.frames_of("estop")
+        sends = self.mapping.command_frames + self.mapping.frames_of("estop") \
+            + self.mapping.frames_of("receipt")
         super().__init__(codec, consumes=consumes, sends=sends)
+        # what the receipt reports: frames received so far (every class) and the last of them
+        self.drained = 0
+        self.last_drained = None
+        receipt = {b.domain: b for b in self.mapping.receipt}
+        self._receipt = (receipt["tick"].frame, receipt["tick"].signal, receipt["tick"].modulus,
+                         receipt["drained"].signal, receipt["drained"].modulus,
+                         receipt["digest"].signal) if receipt else None
         self._owners = {f: [] for f in consumes}
         for ctl in (self.drive, self.load):
             for f in ctl.frames:
@@ -326,7 +350,24 @@ class HostDrivers(Node):
                 values[s.name] = 0
         return self._frame(b.frame, values)
 
+    def receipt(self, tick: int) -> can.Message | None:
+        """HOST_RECEIPT of tick ``tick``: the frames received so far, counted and the last one's
+        digest (drivers/bench.dbc). None when the mapping has no receipt."""
+        if self._receipt is None:
+            return None
+        frame, tick_signal, tick_mod, drained_signal, drained_mod, digest_signal = self._receipt
+        last = self.last_drained
+        return self._frame(frame, {tick_signal: tick % tick_mod,
+                                   drained_signal: self.drained % drained_mod,
+                                   digest_signal: 0 if last is None else frame_digest(last)})
+
     # -- receive -----------------------------------------------------------------------------
+    def receive(self, msg, tick: int) -> Verdict:
+        """:meth:`Node.receive`, each frame counted for the receipt, whatever its class."""
+        self.drained += 1
+        self.last_drained = msg
+        return Node.receive(self, msg, tick)
+
     def _on_good(self, frame: str, values: Values, tick: int) -> None:
         for ctl in self._owners[frame]:
             ctl.ingest(frame, values, tick)

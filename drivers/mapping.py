@@ -12,7 +12,12 @@ a mapping file of the same shape (example: ``tests/drivers/data/``)::
     drive:   {speed: FB.Speed, torque: FB.Torque, state: FB.Status}
     load:    {torque: LFB.Torque}
     estop:   {reason: STOP.Code}    # optional
+    receipt: {tick: RX.Tick, drained: RX.Count, digest: RX.Last}   # optional: see below
     states:  {FB.Status: {3: RUNNING}}   # optional: raw value -> state name, if the DBC has none
+
+The receipt (HOST_RECEIPT in the bench DBC) is sent after the command every tick and says which
+frames the host drained, so that a bus recording determines the host's inputs; without one, a
+replay of a bus recording can only take the frames between two commands as one tick's drain.
 
 Every signal of a command frame must be filled by a domain value, a constant, or the E2E
 protection (``CRC``/``Counter`` of a frame with ``E2EDataID``); otherwise :class:`ConfigError`.
@@ -39,10 +44,12 @@ DRIVE_VALUES = ("speed", "torque", "state", "open_phase_mask", "ftc_active", "ti
                 "iq_main", "iq_sec", "v_dc", "winding_temp")
 LOAD_VALUES = ("i_a", "v_a", "torque", "state", "tick_echo")
 ESTOP_VALUES = ("reason",)
+RECEIPT_VALUES = ("tick", "drained", "digest")
 DIMENSIONLESS = {"tick", "drive_enable", "load_enable", "ftc_enable", "state", "open_phase_mask",
-                 "ftc_active", "tick_echo", "reason"}
+                 "ftc_active", "tick_echo", "reason", "drained", "digest"}
+COUNTERS = ("tick", "tick_echo", "drained")     # raw unsigned, wrapping at 2^length
 SECTIONS = {"command": COMMAND_VALUES, "drive": DRIVE_VALUES, "load": LOAD_VALUES,
-            "estop": ESTOP_VALUES}
+            "estop": ESTOP_VALUES, "receipt": RECEIPT_VALUES}
 
 
 @dataclass(frozen=True)
@@ -64,6 +71,7 @@ class DriverMapping:
     drive: tuple[Binding, ...]
     load: tuple[Binding, ...]
     estop: tuple[Binding, ...]
+    receipt: tuple[Binding, ...] = ()
 
     @property
     def command_frames(self) -> tuple[str, ...]:
@@ -119,7 +127,8 @@ def load_mapping(path: str | Path | None = None) -> DriverMapping:
     _check_command_complete(path, protocol, sections["command"], constants)
     return DriverMapping(path=path, protocol=protocol, command=sections["command"],
                          constants=MappingProxyType(constants), drive=sections["drive"],
-                         load=sections["load"], estop=sections["estop"])
+                         load=sections["load"], estop=sections["estop"],
+                         receipt=_receipt(path, protocol, sections["receipt"]))
 
 
 def _target(path, key, protocol: Protocol, target: Any) -> tuple[str, str]:
@@ -156,11 +165,30 @@ def _binding(path, key, protocol, domain, frame, signal, states) -> Binding:
             raise ConfigError(path, key, str(exc)) from None
     table = (states.get((frame, signal)) or dict(sig.choices)) if domain == "state" else {}
     modulus = None
-    if domain in ("tick", "tick_echo"):
+    if domain in COUNTERS or domain == "digest":
         if sig.scale != 1 or sig.offset != 0 or sig.signed:
-            raise ConfigError(path, key, f"{frame}.{signal}: a tick must be a raw unsigned counter")
+            raise ConfigError(path, key, f"{frame}.{signal}: a {domain} must be a raw unsigned "
+                                         "integer")
+    if domain in COUNTERS:
         modulus = 1 << sig.length
     return Binding(domain, frame, signal, to_si, MappingProxyType(table), modulus)
+
+
+def _receipt(path, protocol, bindings: tuple[Binding, ...]) -> tuple[Binding, ...]:
+    """The receipt's bindings: all three values in one frame that they fill, or none."""
+    if not bindings:
+        return ()
+    missing = [d for d in RECEIPT_VALUES if d not in {b.domain for b in bindings}]
+    if missing:
+        raise ConfigError(path, f"receipt.{missing[0]}", "missing")
+    if len({b.frame for b in bindings}) > 1:
+        raise ConfigError(path, "receipt", "all its values must be in one frame")
+    spec = protocol.frame(bindings[0].frame)
+    filled = {b.signal for b in bindings} | ({CRC_SIGNAL, COUNTER_SIGNAL} if spec.protected else set())
+    left = [s.name for s in spec.signals if s.name not in filled]
+    if left:
+        raise ConfigError(path, "receipt", f"{spec.name}.{left[0]} is not filled by a receipt value")
+    return bindings
 
 
 def _check_command_complete(path, protocol, bindings, constants) -> None:

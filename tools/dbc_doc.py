@@ -61,7 +61,8 @@ def render() -> str:
     for f in protocol.frames:
         data_id = f"0x{f.data_id:04X}" if f.protected else "–"
         out.append(f"| 0x{f.frame_id:03X} | {f.name} | {f.dlc} | {', '.join(f.senders)} → "
-                   f"{', '.join(f.receivers)} | {_period(f, rate)} | {data_id} | {f.comment} |")
+                   f"{', '.join(f.receivers) or 'bus recorders'} | {_period(f, rate)} | "
+                   f"{data_id} | {f.comment} |")
     out += ["", "## Signals", "",
             "Intel (little-endian) byte order: bit n is bit n % 8 of byte n // 8, and a signal "
             "spanning bytes has its least significant bit at its start bit. Physical value = "
@@ -83,7 +84,7 @@ def render() -> str:
                     f"{k} {v}" for k, v in sorted(s.choices.items())) + "."
             out.append(f"| {s.name} | {_bits(s)} | {s.length} | {'yes' if s.signed else 'no'} | "
                        f"{_num(s.scale)} | {_num(s.offset)} | {_num(s.minimum)} | "
-                       f"{_num(s.maximum)} | {s.unit or '–'} | {', '.join(s.receivers)} | "
+                       f"{_num(s.maximum)} | {s.unit or '–'} | {', '.join(s.receivers) or '–'} | "
                        f"{meaning} |")
         out.append("")
     example = codec["HOST_CMD"]
@@ -115,7 +116,7 @@ def render() -> str:
             f"Worked example, HOST_CMD with Counter 1, both enables on, Tick 258, SpeedRef "
             f"100 rpm, LoadTorqueRef −1.5 N·m: payload `{payload.hex(' ').upper()}`; the CRC "
             f"covers `{bytes(covered).hex(' ').upper()}` and is 0x{payload[spec.crc_byte]:02X}.",
-            "", "## Reception rules", "",
+            "", *_receipt_section(codec), "## Reception rules", "",
             "Every received frame is classified; only a good frame is used, every other class is "
             "counted and dropped, and the last good value keeps its age. The checks, first "
             "failure wins:", ""]
@@ -164,6 +165,36 @@ def render() -> str:
     return "\n".join(out)
 
 
+def _receipt_section(codec) -> list[str]:
+    """What HOST_RECEIPT is for and how a reader of a bus recording uses it."""
+    from drivers.host import frame_digest
+    import can
+    fb = codec["DRIVE_FB"]
+    payload = fb.encode({"Counter": 3, "State": 2, "TickEcho": 2, "OpenPhaseMask": 0,
+                         "FtcActive": 0, "ShaftSpeed": 100.0, "MotorTorque": 0.5})
+    digest = frame_digest(can.Message(arbitration_id=fb.frame_id, data=payload,
+                                      is_extended_id=False))
+    return ["## The host receipt", "",
+            "A recording of the bus by any logger (candump, CANoe, a logger converted to a "
+            "python-can format) determines the host's inputs tick by tick. The host's socket "
+            "receives in bus order; of the recorded frames, those its receive filter passes "
+            "(the feedback IDs it consumes, their remote frames, error frames where the "
+            "interface delivers them) are its inputs, in order. HOST_RECEIPT k says how many of "
+            "them it had taken by tick k (`Drained`, counted from its bus opening, modulo "
+            "65536), so its inputs at tick k are the next `Drained`(k) − `Drained`(k−1) recorded "
+            "frames, all recorded before HOST_CMD k; `LastDigest` names the last of them. A "
+            "frame that arrived after the host drained and before it sent HOST_CMD k is "
+            "recorded before the command yet is an input of tick k+1: the receipt tells. The "
+            "first receipt with a non-zero count anchors it in the recording (the last frame "
+            "before its command with that digest; frames recorded before those counted came "
+            "before the host's bus opened).", "",
+            f"Worked example of `LastDigest`: DRIVE_FB (can_id 0x{fb.frame_id:08X}) with Counter "
+            f"3, State RUNNING, TickEcho 2, ShaftSpeed 100 rpm, MotorTorque 0.5 N·m: payload "
+            f"`{payload.hex(' ').upper()}`; the CRC-16 covers "
+            f"`{(fb.frame_id.to_bytes(4, 'big') + payload).hex(' ').upper()}` and is "
+            f"0x{digest:04X}.", ""]
+
+
 _API = """## Python API (drivers/)
 
 - `drivers.dbc.load_protocol(path=None) -> Protocol`: the DBC as frozen `FrameSpec`/`SignalSpec`.
@@ -172,8 +203,9 @@ _API = """## Python API (drivers/)
   reference path `encode_cantools`/`decode_cantools`.
 - `drivers.host.HostDrivers(mapping=None, timeout_ticks=3, answers_only=False,
   plausibility=())`: `command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable) ->
-  can.Message`, `receive(msg, tick) -> Verdict`, `feedback(tick) -> Feedback`,
-  `estop(reason) -> can.Message`. `plausibility` takes `drivers.plausibility.Bound(value,
+  can.Message`, `receipt(tick) -> can.Message | None` (HOST_RECEIPT, after the command),
+  `receive(msg, tick) -> Verdict`, `feedback(tick) -> Feedback`, `estop(reason) ->
+  can.Message`; `drivers.host.frame_digest(msg) -> int` is the receipt's `LastDigest`. `plausibility` takes `drivers.plausibility.Bound(value,
   limit)`, `Step(value, per_tick)` and `Proportional(value, of, gain, tol)`, SI, values named
   `"drive.speed"`, `"load.i_a"`... as in the mapping; `hil.host.config.bench_plausibility`
   derives the host's from the bench profile.
@@ -188,7 +220,9 @@ _API = """## Python API (drivers/)
 A bench whose firmware has its own frames is driven without code: give the host drivers a
 mapping file that binds each domain value to `FRAME.Signal` of that bench's DBC
 (`drivers/mapping.py` describes the format; `drivers/bench_mapping.yaml` is the bench's own;
-`tests/drivers/data/` holds an example). Values are converted by the DBC unit strings."""
+`tests/drivers/data/` holds an example). Values are converted by the DBC unit strings. A
+mapping without a `receipt` drives the bench as well; a replay of a bus recording of such a
+bench can only take the frames between two commands as one tick's inputs."""
 
 
 def main(argv=None) -> int:

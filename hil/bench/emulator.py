@@ -56,10 +56,16 @@ class Emulator:
         self.latched = ""            # "ESTOP" or "WATCHDOG": torque off until a disabled command
         self.last_command_tick: int | None = None
         self.counts = EmulatorCounts()
+        # the host's frames for bus recorders (HOST_RECEIPT: sent by the host, received by no
+        # controller): what a controller's receive filter would keep out, neither used nor counted
+        self._not_for_bench = frozenset(f.frame_id for f in self.node.codec.protocol.frames
+                                        if "HOST" in f.senders and not f.receivers)
 
     # ---------------------------------------------------------------------------------------
     def handle(self, msg, tick: int) -> list[can.Message]:
         """One received frame at the emulator's ``tick``; returns the frames to send now."""
+        if msg.arbitration_id in self._not_for_bench and not msg.is_extended_id:
+            return []
         node = self.node
         node.command = None
         verdict = node.receive(msg, tick)

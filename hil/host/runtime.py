@@ -213,7 +213,8 @@ class HostRuntime:
     def _leave_safe(self, n: int, recorder: FrameRecorder) -> None:
         """Never leave a torque command standing: a last disabled command, ESTOP if failed."""
         drivers = self.host.drivers
-        frames = [drivers.command(n, 0.0, 0.0, False, False, False)]
+        frames = [drivers.command(n, 0.0, 0.0, False, False, False), drivers.receipt(n)]
+        frames = [m for m in frames if m is not None]   # no receipt when the mapping has none
         if self.host.failed or self.host.mode == Mode.FAULT:
             frames.append(drivers.estop("SHUTDOWN"))
         for m in frames:

@@ -142,6 +142,9 @@ class HostTick:
         if dec.zero_tl:
             tl = 0.0
         out.insert(0, self._command(k, speed_ref, tl, dec))
+        receipt = drivers.receipt(k)       # which frames this tick drained, for bus recorders
+        if receipt is not None:
+            out.insert(1, receipt)
         if dec.estop:
             out.append(drivers.estop(_estop_reason(dec.reason)))
         elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value

@@ -15,8 +15,9 @@ def test_frame_length_worst_case():
 
 
 def test_design_schedule_load():
-    # DESIGN.md: three frames per tick plus DRIVE_FB2 every 10th tick, 135 bits each
-    expected = (3 + 1 / 10) * 135 * 1000 / 1_000_000
+    # the bench DBC's schedule: four 8-byte frames per tick (HOST_CMD, HOST_RECEIPT, DRIVE_FB,
+    # LOAD_FB) plus DRIVE_FB2 every 10th tick, 135 bits each (Davis et al., above)
+    expected = (4 + 1 / 10) * 135 * 1000 / 1_000_000
     assert bus_load(1000, 1_000_000).load == pytest.approx(expected)
     assert bus_load(500, 500_000).load == pytest.approx(expected)   # 500 kbit/s at 500 Hz
 
@@ -28,7 +29,7 @@ def test_refuses_overload():
 
 def test_cli(capsys):
     assert main(["busload", "--rate", "1000", "--bitrate", "1000000"]) == 0
-    assert "41.9 %" in capsys.readouterr().out
+    assert "55.4 %" in capsys.readouterr().out         # 553.5 bits per tick, as above
     assert main(["busload", "--rate", "2000", "--bitrate", "500000", "--limit", "0.7"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("hil: ") and err.count("\n") == 1

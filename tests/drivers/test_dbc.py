@@ -13,10 +13,12 @@ from hil.errors import ProtocolError
 
 from drivers.dbc import BENCH_DBC, load_protocol
 
-# DESIGN.md protocol table: ID, name, sender -> receivers, cyclic or event
+# DESIGN.md protocol table: ID, name, sender -> receivers, cyclic or event; plus HOST_RECEIPT,
+# protocol 2's addition (docs/design/protocol.md): for bus recorders, no controller receives it
 DESIGN_TABLE = {
     0x010: ("ESTOP", {"HOST"}, {"DRIVE", "LOAD"}, False),
     0x080: ("HOST_CMD", {"HOST"}, {"DRIVE", "LOAD"}, True),
+    0x081: ("HOST_RECEIPT", {"HOST"}, set(), True),
     0x180: ("DRIVE_FB", {"DRIVE"}, {"HOST"}, True),
     0x181: ("DRIVE_FB2", {"DRIVE"}, {"HOST"}, True),
     0x190: ("LOAD_FB", {"LOAD"}, {"HOST"}, True),
@@ -44,10 +46,11 @@ def test_frames_match_design_table():
 
 
 def test_periods():
-    # DESIGN.md: HOST_CMD, DRIVE_FB, LOAD_FB every tick; DRIVE_FB2 every 10th tick
+    # DESIGN.md: HOST_CMD, DRIVE_FB, LOAD_FB every tick; DRIVE_FB2 every 10th tick; the host
+    # receipt every tick, after each command
     protocol = load_protocol()
     assert {f.name: f.cycle_ticks for f in protocol.frames if f.cyclic} == {
-        "HOST_CMD": 1, "DRIVE_FB": 1, "LOAD_FB": 1, "DRIVE_FB2": 10}
+        "HOST_CMD": 1, "HOST_RECEIPT": 1, "DRIVE_FB": 1, "LOAD_FB": 1, "DRIVE_FB2": 10}
     assert protocol.frame("DRIVE_FB2").cycle_time_ms == 10  # ms at the nominal 1 kHz
 
 
