@@ -15,7 +15,8 @@ EPILOG = """examples:
   hil replay live runs/sil/frames.blf                (in-process emulator)
   hil replay live runs/sil/frames.blf --bus socketcan:vcan0
   hil replay export runs/sil/frames.blf --to frames.csv
-exit status: check 0 identical, 1 different; live 0 no divergence, 1 diverged; 2 bad input"""
+exit status: check 0 identical, 1 different, 4 the trace cannot decide the host's inputs (at the
+tick named); live 0 no divergence, 1 diverged; 2 bad input"""
 
 
 def add_parser(sub) -> None:
@@ -28,11 +29,12 @@ def add_parser(sub) -> None:
                          epilog="example: hil replay check runs/sil/frames.blf",
                          description="Rebuild the host from the run's manifest, feed it the "
                                      "frames it drained and compare each recomputed frame with "
-                                     "the recorded one. Exit 0 identical, 1 different, 2 bad input.")
+                                     "the recorded one. Exit 0 identical, 1 different, 2 bad input, "
+                                     "4 the trace cannot decide the host's inputs.")
     _trace_args(c)
     c.add_argument("--order", choices=("auto", "recorded", "bus"), default="auto",
                    help="recorded: the host's own log (direction kept); bus: a recorder's log "
-                        "(direction from the DBC, answers paired by TickEcho); auto: guess")
+                        "(direction from the DBC, drains from the host's receipts); auto: guess")
     for kind in ("ship", "bench", "host", "cycle", "scenario"):
         c.add_argument(f"--{kind}", default=None,
                        help=f"use this {kind} profile (name or path) instead of the recorded one")
@@ -106,7 +108,7 @@ def run_check(args) -> int:
     with _progress("replay check", args.trace) as update:
         res = check(args.trace, args.manifest, overrides, args.order, progress=update)
     print("\n".join(res.lines()))
-    return 0 if res.identical else 1
+    return 4 if res.undecided else 0 if res.identical else 1
 
 
 def _selection(args):

@@ -7,6 +7,9 @@ request given back at the tick it was consumed. The first tick whose recomputed 
 from the recorded ones (ID, payload or count) ends the check; the report names the signals that
 differ and by how much, and a likely cause: ``config`` (a profile other than the recorded one),
 ``version`` (code or library versions other than the recorded ones) or else ``model change``.
+A trace that cannot say which frames the host drained at some tick (a bus recording whose host
+receipts are missing or do not match it) ends the check there, undecided, never blamed on the
+model.
 """
 
 from __future__ import annotations
@@ -21,9 +24,10 @@ from drivers.dbc import CRC_SIGNAL
 from hil.host.tick import HostTick
 from hil.replay.runinfo import RunInfo, run_info
 from hil.replay.source import TraceCounts, open_trace, with_progress
-from hil.replay.ticks import GroupStats, Wire, group_ticks
+from hil.replay.ticks import GroupStats, Undecided, Wire, group_ticks
 
 CONFIG, VERSION, MODEL = "config", "version", "model change"
+UNDECIDED = "trace cannot decide the host's inputs"
 
 
 @dataclass(frozen=True)
@@ -62,6 +66,7 @@ class CheckResult:
     ticks: int = 0                # host ticks stepped
     compared: int = 0             # frames compared
     first: Difference | None = None
+    undecided: Undecided | None = None   # the tick whose drain the trace cannot say, and why
     cause: Cause | None = None
     notes: tuple[str, ...] = ()
     groups: GroupStats = field(default_factory=GroupStats)
@@ -80,9 +85,14 @@ class CheckResult:
     def lines(self) -> list[str]:
         g = self.groups
         head = (f"identical: {self.compared:,} frames over {self.ticks:,} ticks"
-                if self.identical else f"different at tick {self.first.tick}")
+                if self.identical else f"cannot decide tick {self.undecided.tick}"
+                if self.undecided else f"different at tick {self.first.tick}")
         out = [f"{self.trace}: {head} ({self.speed:,.0f}× real time)"]
-        if not self.identical:
+        if self.undecided:
+            out.append(f"  cause: {self.cause.kind} at tick {self.undecided.tick}: "
+                       f"{self.undecided.why}")
+            out.append(f"    {self.compared:,} frames identical before it")
+        elif not self.identical:
             d = self.first
             out.append(f"  at t = {d.t_s:.6f} s: {d.what}")
             out += [f"    {s.text()}" for s in d.signals]
@@ -144,9 +154,14 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
                     for a, b in zip(out, sent)):
                 compared += len(sent)
                 continue
+            why = _inputs_differ(g, out, wire)
+            if why:       # the replayed host drained other frames than the run's host counted
+                raise Undecided(k, why)
             res.first = _difference(g, out, wire)
             res.identical = False
             break
+    except Undecided as exc:
+        res.identical, res.undecided = False, exc
     finally:
         src.close()
         res.wall_s = time.perf_counter() - t0
@@ -154,7 +169,8 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     res.trace_s = ticks * info.dt
     res.final_mode = host.mode.name
     res.reception = {v.value: n for v, n in host.drivers.receiver.counts.items()}
-    res.cause = _cause(info, res.identical)
+    res.cause = Cause(UNDECIDED, (res.undecided.why,)) if res.undecided else \
+        _cause(info, res.identical)
     res.notes = tuple(info.notes())
     return res
 
@@ -169,6 +185,22 @@ def _cause(info: RunInfo, identical: bool) -> Cause | None:
         return None
     return Cause(MODEL, ("same profiles and versions as the run: the code computes something "
                          "else now, or the trace was not recorded in processing order",))
+
+
+def _inputs_differ(g, out: list, wire: Wire) -> str:
+    """Why the recomputed receipt says the replayed host drained other frames than the recorded
+    receipt says the run's host did ("" when they agree, or the trace has no receipt)."""
+    rid = wire.receipt_id
+    rec = next((m for m in g.sent if m.arbitration_id == rid), None)
+    new = next((m for m in out if m.arbitration_id == rid), None)
+    if rec is None or new is None or rec.data == new.data:
+        return ""
+    a, b = wire.receipt_of(rec), wire.receipt_of(new)
+    if a is None:
+        return f"its recorded {wire.receipt.name} has a bad DLC or CRC"
+    return (f"the frames the trace gives as drained at this tick are not those the host counted "
+            f"({wire.receipt.name}: Drained {a[1]}, LastDigest 0x{a[2]:04X} recorded; "
+            f"{b[1]}, 0x{b[2]:04X} from the trace's frames)")
 
 
 def _difference(g, out: list, wire: Wire) -> Difference:

@@ -1,21 +1,33 @@
 """From a stream of frames to host ticks: what the host drained at tick k and what it sent.
 
-Two kinds of trace, one rule. The host's own recording (:mod:`hil.record`) writes per tick the
-frames it drained (``is_rx``) and then the frames it sent (HOST_CMD first); a recorder on the
-bus (``candump -L``, a logger converted to CSV) has no direction and writes in bus order: HOST_CMD
-k, the answers to it, HOST_CMD k+1. In both, the frames after HOST_CMD k-1 and before HOST_CMD k
-are what the host drained at tick k (it drains, computes, then sends), so the grouping is the
-same; only the direction differs: recorded (``is_rx`` as written, ``order="recorded"``) or, on
-the bus, by the DBC (frames the host does not consume — HOST_CMD, ESTOP, BENCH_CTRL — are its
-output; ``order="bus"``). ``"auto"`` picks recorded when the first HOST_CMD is marked sent.
+Two kinds of trace. The host's own recording (:mod:`hil.record`) writes per tick the frames it
+drained (``is_rx``) and then the frames it sent (HOST_CMD first): its processing order, taken
+as it is (``order="recorded"``). A recorder on the bus (``candump -L``, CANoe, any logger
+converted to a python-can format) has no direction and writes in bus order (``order="bus"``);
+the host's output is known by the DBC (frames the host does not consume — HOST_CMD,
+HOST_RECEIPT, ESTOP, BENCH_CTRL). ``"auto"`` picks recorded when the first HOST_CMD is marked
+sent.
+
+On the bus, the frames between HOST_CMD k-1 and HOST_CMD k are not always what the host
+drained at tick k: one that arrived after the host's drain and before its command was drained
+at k+1. The host's HOST_RECEIPT after each command says which they were: the host's socket
+receives in bus order, so of the recorded frames its receive filter passes (the feedback IDs
+it consumes, error frames), those up to the ``Drained``-th it counted are its inputs so far,
+and the last of them has its ``LastDigest``. The first receipt that counts a frame anchors the
+count in the trace (frames recorded before the host's bus opened are not its); each later one
+takes the next ``Drained`` − previous frames, all recorded before its command, and checks the
+last one's digest. Where the trace cannot say — no receipt, a count it does not hold, another
+last frame (the recorder lost frames, or the host's socket did) — :class:`Undecided` names the
+tick and why. A mapping without a receipt (another bench's protocol) leaves only the bus order:
+the frames between two commands are taken as the second one's drain.
 
 k is the HOST_CMD's ``Tick`` unwrapped (16-bit, forward steps only; a repeated or earlier Tick
 is a duplicate and is counted, not used). Feedback carries an 8-bit ``TickEcho`` of the command
-it answers, which pairs it: an answer to command j belongs to drain j+1 or later. A feedback frame
-found *before* the command it answers (a misordered bus recording) is held until its drain;
-in the host's own recording it stays where it is, as the host drained it there; ticks whose
-drain lacks an answer to the previous command are counted as unpaired (a lost or late answer,
-or a recorder that missed it). Memory is bounded: one tick of frames plus held early frames.
+it answers, which pairs it: an answer to command j belongs to drain j+1 or later; ticks whose
+drain lacks an answer to the previous command are counted as unpaired (a lost or late answer).
+Without receipts, a feedback frame found *before* the command it answers (a misordered bus
+recording) is held until its drain; in the host's own recording it stays where it is, as the
+host drained it there. Memory is bounded: one tick of frames plus held early frames.
 """
 
 from __future__ import annotations
@@ -27,11 +39,20 @@ from typing import Iterable, Iterator
 import can
 
 from drivers.codec import Codec
+from drivers.host import frame_digest
 from drivers.mapping import DriverMapping, load_mapping
-from hil.errors import ProtocolError
+from hil.errors import ProtocolError, TraceError
 
 ORDERS = ("auto", "recorded", "bus")
 _GIVE_UP_BAD = 64            # invalid command frames before the first valid one: another DBC
+
+
+class Undecided(TraceError):
+    """The trace cannot say which frames the host drained at tick ``tick`` (``why``)."""
+
+    def __init__(self, tick: int, why: str):
+        self.tick, self.why = tick, why
+        super().__init__(f"tick {tick}: {why}")
 
 
 @dataclass(slots=True)   # one per tick: slots make it cheaper to build and read
@@ -57,13 +78,18 @@ class GroupStats:
     orphans: int = 0              # answers to no command of the trace
     before_first: int = 0         # frames before the first command (drained at the first tick)
     after_last: int = 0           # frames after the last command (never drained)
+    receipts: int = 0             # HOST_RECEIPTs that decided a tick's drain (bus order)
+    not_received: int = 0         # frames the host never received (its receive filter, or
+                                  # recorded before its bus opened): bus order with receipts
 
     def lines(self) -> list[str]:
         span = (f"ticks {self.first_tick}..{self.last_tick}" if self.first_tick is not None
                 else "no ticks")
         out = [f"{self.commands:,} commands ({span}), order: {self.order}"]
+        if self.receipts:
+            out.append(f"drains from {self.receipts:,} host receipts")
         for name in ("missing", "duplicates", "bad_commands", "unpaired", "late", "held",
-                     "orphans"):
+                     "orphans", "not_received"):
             n = getattr(self, name)
             if n:
                 out.append(f"{n:,} {_LABELS[name]}")
@@ -74,7 +100,9 @@ _LABELS = {"missing": "ticks without a recorded command", "duplicates": "duplica
            "bad_commands": "invalid command frames (bad DLC/CRC)",
            "unpaired": "ticks not paired with an answer to the previous command",
            "late": "answers drained late", "held": "answers found before their command (moved)",
-           "orphans": "answers to no command of the trace"}
+           "orphans": "answers to no command of the trace",
+           "not_received": "frames the host did not receive (its receive filter, or before its "
+                           "bus opened)"}
 
 
 class Wire:
@@ -103,6 +131,17 @@ class Wire:
         self._tick_field = _raw_field(self.cmd, self.cmd.spec.signal(self.tick_signal))
         self.main_answers = frozenset(
             codec[b.frame].frame_id for b in m.drive + m.load if b.domain == "tick_echo")
+        self.receives = frozenset(codec[name].frame_id for name in consumed)  # its receive filter
+        receipt = {b.domain: b for b in m.receipt}
+        self.receipt_id = None        # no receipt in this mapping: bus order only
+        if receipt:
+            fc = codec[receipt["tick"].frame]
+            self.receipt_id, self.receipt = fc.frame_id, fc
+            self._receipt_fields = tuple(
+                (receipt[d].signal, _raw_field(fc, fc.spec.signal(receipt[d].signal)))
+                for d in ("tick", "drained", "digest"))
+            self.drained_mod = receipt["drained"].modulus
+            self.receipt_tick_mod = receipt["tick"].modulus
 
     def command_tick(self, msg: can.Message) -> int | None:
         """The Tick of a valid command frame (right DLC and CRC), else None."""
@@ -119,6 +158,24 @@ class Wire:
         fc, signal, modulus = entry
         value = _read(fc, self.raw_fields[msg.arbitration_id], signal, msg.data)
         return None if value is None else (value, modulus)
+
+
+    def receipt_of(self, msg: can.Message) -> tuple[int, int, int] | None:
+        """(tick, drained, digest) of a valid receipt frame (right DLC and CRC), else None."""
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_fd or msg.is_extended_id:
+            return None
+        fc, data = self.receipt, bytes(msg.data)
+        dlc, crc_byte = self._receipt_fields[0][1][:2]
+        if len(data) != dlc or (crc_byte is not None and data[crc_byte] != fc.crc(data)):
+            return None
+        word = int.from_bytes(data, "little")
+        return tuple(word >> start & mask if mask is not None else int(fc.decode(data)[signal])
+                     for signal, (_, _, start, mask) in self._receipt_fields)
+
+    def host_receives(self, msg: can.Message) -> bool:
+        """Whether the host's receive filter passes ``msg`` (its bus delivers it to the host)."""
+        return not msg.is_fd and (msg.is_error_frame or (
+            not msg.is_extended_id and msg.arbitration_id in self.receives))
 
 
 def _raw_field(fc, sig):
@@ -145,6 +202,8 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
     """Yield one :class:`TickGroup` per host tick, in tick order (see the module docstring).
 
     :raises ProtocolError: no valid command frame in the trace (another DBC, or not a host trace)
+    :raises Undecided: bus order with receipts, and the trace cannot say what the host drained
+        at a tick (the ticks before it have been yielded)
     """
     if order not in ORDERS:
         raise ValueError(f"order must be one of {ORDERS}, got {order!r}")
@@ -160,6 +219,27 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
     p_frames: list = []                  # drained before the next command
     p_answered: set = set()              # main-answer IDs among them answering the last command
     held: dict[int, list] = {}           # drain tick -> answers found before their command
+    # bus order with receipts (see the module docstring)
+    receipt_id = wire.receipt_id
+    by_receipt = False                   # set once the order is known
+    before = 0                           # frames of p_frames recorded before the last command
+    count: int | None = None             # the last receipt's Drained (None: none counted yet)
+    last_digest = 0
+    decided: int | None = None           # the last tick whose receipt decided its drain
+    gap: list = []                       # an Undecided to raise once the groups before it are out
+
+    def answers(m, k_last: int) -> int | None:
+        """Tick of the command feedback ``m`` answers, counted from ``k_last`` (the latest
+        command with its echo, or one not seen yet); None: no valid echo."""
+        entry = echo_fields.get(m.arbitration_id)
+        if entry is None or m.is_error_frame or m.is_remote_frame or m.is_fd or m.is_extended_id:
+            return None
+        fc, fields, signal, mod = entry
+        echo = _read(fc, fields, signal, m.data)
+        if echo is None:
+            return None
+        j = k_last - ((k_last - echo) % mod)               # the latest command with this echo
+        return j + mod if k_last - j > mod // 2 else j     # or one not seen yet
 
     def drain(k: int) -> list:
         nonlocal p_frames, p_answered
@@ -176,7 +256,7 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
 
     def command(m) -> list | None:
         """A sent HOST_CMD: the groups it completes (None: not a usable command)."""
-        nonlocal k_prev, group
+        nonlocal k_prev, group, before
         tick = wire.command_tick(m)
         if tick is None:
             st.bad_commands += 1
@@ -194,14 +274,93 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
                 return None
             k = k_prev + d
         done = [group] if group is not None else []
-        if k_prev is not None:
-            for kk in range(k_prev + 1, k):              # commands the trace lacks
+        if by_receipt:
+            if group is not None and decided != group.k:
+                raise Undecided(group.k, f"no valid {wire.receipt.name} after its "
+                                         f"{wire.cmd.name}: which frames the host drained is "
+                                         "not in the trace (the recorder lost it)")
+            if k_prev is not None and k > k_prev + 1:
                 st.missing += 1
-                done.append(TickGroup(kk, drain(kk), [], math.nan))
-        group = TickGroup(k, drain(k), [m], m.timestamp)
+                gap.append(Undecided(k_prev + 1, f"its {wire.cmd.name} is not in the trace "
+                                                 "(the recorder lost frames)"))
+            group = TickGroup(k, [], [m], m.timestamp)
+            before = len(p_frames)
+        else:
+            if k_prev is not None:
+                for kk in range(k_prev + 1, k):              # commands the trace lacks
+                    st.missing += 1
+                    done.append(TickGroup(kk, drain(kk), [], math.nan))
+            group = TickGroup(k, drain(k), [m], m.timestamp)
         st.commands += 1
         st.last_tick = k_prev = k
         return done
+
+    def receipt(m) -> bool:
+        """The receipt ``m`` after the command of ``group``: take its drain (False: a copy of
+        the one already taken, not kept)."""
+        nonlocal before, count, last_digest, decided
+        k, name = group.k, wire.receipt.name
+        r = wire.receipt_of(m)
+        if r is None:
+            raise Undecided(k, f"the {name} after its {wire.cmd.name} has a bad DLC or CRC")
+        tick, drained, digest = r
+        if decided == k:
+            st.duplicates += 1
+            return False
+        if tick != k % wire.receipt_tick_mod:
+            raise Undecided(k, f"the {name} after its {wire.cmd.name} is for tick {tick} "
+                               "(the recorder lost or reordered frames)")
+        if count is None and drained == 0:
+            n = 0                        # nothing received yet: the frames so far wait
+        elif count is None:              # the first frames counted: find them in the trace
+            ends = [i for i in range(before - 1, -1, -1) if frame_digest(p_frames[i]) == digest]
+            if not ends:
+                raise Undecided(k, f"the host had received {drained:,} frames; the last "
+                                   f"(LastDigest 0x{digest:04X}) is none of the {before:,} "
+                                   "recorded before its command (the recorder lost frames)")
+            first = ends[0] + 1 - drained
+            if first < 0:
+                raise Undecided(k, f"the host had received {drained:,} frames, the trace holds "
+                                   f"only {ends[0] + 1:,} before its command (the recording "
+                                   "started after the host's bus opened, or lost frames)")
+            st.not_received += first     # recorded before the host's bus opened
+            del p_frames[:first]
+            before -= first
+            n = drained
+        else:
+            n = (drained - count) % wire.drained_mod
+            if n > before:
+                raise Undecided(k, f"the host drained {n} frames at this tick, the trace holds "
+                                   f"{before} it had not drained before its command (the "
+                                   "recorder lost frames)")
+            got = frame_digest(p_frames[n - 1]) if n else last_digest
+            if got != digest:
+                raise Undecided(k, f"the last frame the host drained at this tick (LastDigest "
+                                   f"0x{digest:04X}) is not the {n}th recorded after the last "
+                                   f"tick's (0x{got:04X}): the recorder lost, added or "
+                                   "reordered frames")
+        group.drained = taken = p_frames[:n]
+        del p_frames[:n]
+        before -= n
+        if n or count is not None:
+            count, last_digest = drained, digest
+        decided = k
+        st.receipts += 1
+        answered = set()
+        for f in taken:                  # pairing, as counted without receipts
+            j = answers(f, k - 1)
+            if j is None:
+                continue
+            if j < st.first_tick or j >= k:
+                st.orphans += 1
+            elif f.arbitration_id in main:
+                if j == k - 1:
+                    answered.add(f.arbitration_id)
+                else:
+                    st.late += 1
+        if k > st.first_tick and len(answered) < n_main:
+            st.unpaired += 1
+        return True
 
     def place(m) -> list | None:
         """The groups completed by frame ``m``: None (most frames), or one or more (a gap)."""
@@ -211,24 +370,23 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
                 return command(m)
             if group is None:    # output before any command: nothing to attach it to
                 st.before_first += 1
-            else:
+            elif not by_receipt or mid != receipt_id or receipt(m):
                 group.sent.append(m)
             return None
         if k_prev is None:
             st.before_first += 1
-            p_frames.append(m)
+        if by_receipt:
+            if wire.host_receives(m):
+                p_frames.append(m)
+            else:
+                st.not_received += 1
             return None
         p_frames.append(m)
-        entry = echo_fields.get(mid)
-        if entry is None or m.is_error_frame or m.is_remote_frame or m.is_fd or m.is_extended_id:
+        if k_prev is None:
             return None
-        fc, fields, signal, mod = entry
-        echo = _read(fc, fields, signal, m.data)
-        if echo is None:
+        j = answers(m, k_prev)
+        if j is None:
             return None
-        j = k_prev - ((k_prev - echo) % mod)               # the latest command with this echo
-        if k_prev - j > mod // 2:
-            j += mod                                       # answers a command not seen yet
         if j > k_prev:
             if not recorded:     # a bus recorder's misordered file: put it back in its drain
                 p_frames.pop()
@@ -245,14 +403,21 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
                 st.late += 1
         return None
 
-    recorded = st.order == "recorded"
+    def ordered(kind: str) -> None:
+        nonlocal recorded, by_receipt
+        st.order = kind
+        recorded = kind == "recorded"
+        by_receipt = kind == "bus" and receipt_id is not None
+
+    recorded = False
+    if st.order:
+        ordered(st.order)
     it = iter(frames)
     if st.order == "":
         early: list = []                 # frames before the order is known
         for msg in it:
             if msg.arbitration_id == cmd_id and wire.command_tick(msg) is not None:
-                st.order = "recorded" if msg.is_rx is False else "bus"
-                recorded = st.order == "recorded"
+                ordered("recorded" if msg.is_rx is False else "bus")
                 early.append(msg)
                 break
             early.append(msg)
@@ -264,15 +429,22 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
                 done = place(m)
                 if done:
                     yield from done
+                if gap:
+                    raise gap[0]
         early = []
     for msg in it:
         done = place(msg)
         if done:
             yield from done
+            if gap:
+                raise gap[0]
 
     if st.order == "" or st.commands == 0:
         raise ProtocolError(cmd_id, f"no {wire.cmd.name} with a valid DLC and CRC in the trace: "
                                     "recorded with another CAN database, or not a host trace")
     if group is not None:
+        if by_receipt and decided != group.k:
+            raise Undecided(group.k, f"no valid {wire.receipt.name} after its {wire.cmd.name}: "
+                                     "the trace ends before it")
         yield group
     st.after_last += len(p_frames) + sum(map(len, held.values()))

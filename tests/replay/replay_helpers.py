@@ -34,4 +34,21 @@ def write_candump(path: Path, msgs, direction: bool = True) -> None:
             log.on_message_received(m)
     if not direction:
         text = path.read_text().splitlines()
-        path.write_text("".join(line.rsplit(" ", 1)[0] + "\n" for line in text))
+        path.write_text("".join(line.removesuffix(" R").removesuffix(" T") + "\n"
+                                for line in text))
+
+
+def wire_without_receipt(tmp: Path):
+    """The replay's view of the bench protocol with a mapping that has no receipt (what another
+    bench's protocol may be): a bus recording is then grouped by the bus order alone."""
+    import yaml
+
+    from drivers.dbc import BENCH_DBC
+    from drivers.mapping import BENCH_MAPPING, load_mapping
+    from hil.replay.ticks import Wire
+
+    data = yaml.safe_load(BENCH_MAPPING.read_text())
+    del data["receipt"]
+    data["dbc"] = str(BENCH_DBC)
+    (tmp / "mapping.yaml").write_text(yaml.safe_dump(data))
+    return Wire(load_mapping(tmp / "mapping.yaml"))

@@ -23,7 +23,8 @@ from hil.cli import main
 from hil.replay.check import CONFIG, MODEL, VERSION, check
 from hil.replay.ticks import GroupStats, Wire, group_ticks
 
-from replay_helpers import RAMP_RPM_PER_S, RAMP_START_S, frames, manifest, run_tick, write_candump
+from replay_helpers import (RAMP_RPM_PER_S, RAMP_START_S, frames, manifest, run_tick,
+                            wire_without_receipt, write_candump)
 
 HOST_CMD = 0x080   # drivers/bench.dbc
 
@@ -37,9 +38,10 @@ def test_sil_trace_is_identical(run):
     assert res.identical and res.first is None
     cmds = n_commands(run / "frames.blf")
     assert res.ticks == cmds == res.groups.commands
-    # every host output frame compared: commands plus the one BENCH_CTRL of the fault at 0.8 s
+    # every host output frame compared: commands, the receipt after each (DBC: HOST_RECEIPT,
+    # every tick) and the one BENCH_CTRL of the fault at 0.8 s
     sent = sum(1 for m in frames(run / "frames.blf") if not m.is_rx)
-    assert res.compared == sent == cmds + 1
+    assert res.compared == sent == 2 * cmds + 1
     assert res.groups.order == "recorded" and res.groups.unpaired == 0
 
 
@@ -62,12 +64,11 @@ def test_identical_after_logconvert(run, suffix, monkeypatch):
     assert res.groups.order == ("bus" if suffix == ".csv" else "recorded")
 
 
-def test_candump_without_direction_is_paired_by_tick_echo(run):
+def test_without_receipts_a_recording_is_paired_by_tick_echo(run, tmp_path):
+    # A bench protocol without the host receipt (wire_without_receipt): a recorder's file is
+    # grouped by bus order alone. No direction; one DRIVE_FB lost, one LOAD_FB written before
+    # the command it answers (a misordered file), which is put back after that command.
     msgs = frames(run / "frames.blf")
-    # an external recorder: no direction; one DRIVE_FB lost, one LOAD_FB written before the
-    # command it answers (a misordered file). The lost one answers a command of ARMED (10 ticks
-    # after the first with DriveEnable set, DBC bit 12), which is zero speed and zero TL whatever
-    # the feedback says, so the recomputed commands stay the recorded ones through the file.
     cmds = [i for i, m in enumerate(msgs) if m.arbitration_id == HOST_CMD]
     armed = next(n for n, i in enumerate(cmds) if msgs[i].data[1] >> 4 & 1) + 10
     lost = next(i for i in range(cmds[armed], len(msgs)) if msgs[i].arbitration_id == 0x180)
@@ -78,11 +79,18 @@ def test_candump_without_direction_is_paired_by_tick_echo(run):
     order.insert(order.index(cmd_before), moved)
     path = run / "bus.log"
     write_candump(path, [msgs[i] for i in order], direction=False)
-    res = check(path, run / "manifest.json")
-    assert res.groups.order == "bus"
-    assert res.groups.unpaired == 1          # the tick that lacked the lost answer
-    assert res.groups.held == 1              # the misordered answer, put back
-    assert res.ticks == n_commands(run / "frames.blf")
+    stats = GroupStats()
+    groups = list(group_ticks(frames(path), wire_without_receipt(tmp_path), stats=stats))
+    assert stats.order == "bus"
+    assert stats.unpaired == 1               # the tick that lacked the lost answer
+    assert stats.held == 1                   # the misordered answer, put back
+    assert len(groups) == n_commands(run / "frames.blf")
+    assert any(m is not None and bytes(m.data) == bytes(msgs[moved].data)
+               for g in groups if g.k == _tick(msgs[cmd_before]) + 1 for m in g.drained)
+
+
+def _tick(cmd: can.Message) -> int:
+    return int.from_bytes(cmd.data[2:4], "little")   # DBC: HOST_CMD.Tick at bit 16, 16 bits
 
 
 def test_the_hosts_own_recording_keeps_an_early_answer_where_the_host_drained_it(run):
@@ -201,21 +209,23 @@ def test_stop_request_is_fed_back_at_its_tick(run):
 # -- robustness ----------------------------------------------------------------------------
 def test_odd_frames_are_counted_and_the_replay_goes_on(run):
     msgs = frames(run / "frames.blf")
-    # inserted among the frames the host drained before tick 100's command
+    # a recorder's file (no direction) with frames the host's receive filter keeps out (it
+    # passes only the feedback IDs it consumes), recorded before tick 100's command
     i = next(i for i, m in enumerate(msgs) if m.arbitration_id == HOST_CMD and
              Codec().by_id[HOST_CMD].decode(bytes(m.data))["Tick"] == 100)
     t = msgs[i].timestamp
     odd = [can.Message(timestamp=t, arbitration_id=0x123, data=b"\x01\x02", is_extended_id=False),
            can.Message(timestamp=t, arbitration_id=0x321, data=b"\x05" * 8, is_extended_id=False),
-           can.Message(timestamp=t, is_error_frame=True),
-           can.Message(timestamp=t, arbitration_id=0x180, is_remote_frame=True, dlc=8,
+           can.Message(timestamp=t, arbitration_id=0x123, is_remote_frame=True, dlc=8,
                        is_extended_id=False),
            can.Message(timestamp=t, arbitration_id=0x190, is_fd=True, data=bytes(12),
-                       is_extended_id=False)]
+                       is_extended_id=False),
+           can.Message(timestamp=t, arbitration_id=0x180, data=bytes(8), is_extended_id=True)]
     msgs[i:i] = odd
+    msgs.append(can.Message(timestamp=msgs[-1].timestamp, is_error_frame=True))  # after the end
     msgs[1000].timestamp = 0.0                     # a timestamp back in time
     path = run / "odd.log"
-    write_candump(path, msgs)
+    write_candump(path, msgs, direction=False)
     with open(path, "a") as f:
         f.write("(9.999000) can0 18")              # a truncated last line
     res = check(path, run / "manifest.json")
@@ -225,7 +235,8 @@ def test_odd_frames_are_counted_and_the_replay_goes_on(run):
     assert odd_counts["FD frames"] == 1
     assert odd_counts["timestamps back in time"] == 1
     assert res.counts.unreadable
-    assert res.reception["unknown ID"] == 2        # the two foreign frames reached the host
+    assert res.groups.not_received == len(odd)     # none reached the host
+    assert res.reception.get("unknown ID", 0) == 0
 
 
 def _one_line_exit_2(capsys, argv):

@@ -77,7 +77,7 @@ def test_window_sender_remap_and_loops(recorded, buses):
     t0 = all_frames[0].timestamp
     want = [({0x080: 0x100}.get(m.arbitration_id, m.arbitration_id), bytes(m.data))
             for m in all_frames
-            if 0.5 <= m.timestamp - t0 < 1.0 and m.arbitration_id in (0x010, 0x080)]  # bench.dbc HOST
+            if 0.5 <= m.timestamp - t0 < 1.0 and m.arbitration_id in (0x010, 0x080, 0x081)]  # bench.dbc HOST
     got = [(m.arbitration_id, bytes(m.data)) for m in received(rx)]
     assert got == want + want
     assert res.loops == 2 and res.sent == 2 * len(want)
