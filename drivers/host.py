@@ -46,7 +46,15 @@ def frame_digest(msg) -> int:
         can_id = msg.arbitration_id | (_EFF_FLAG if msg.is_extended_id else 0) \
             | (_RTR_FLAG if msg.is_remote_frame else 0) | (_ERR_FLAG if msg.is_error_frame else 0)
         data = msg.data
-    return crc_hqx(data, crc_hqx(can_id.to_bytes(4, "big"), 0xFFFF))
+    seed = _ID_CRC.get(can_id)
+    if seed is None:
+        seed = crc_hqx(can_id.to_bytes(4, "big"), 0xFFFF)
+        if len(_ID_CRC) < 4096:            # the IDs a host receives: a handful
+            _ID_CRC[can_id] = seed
+    return crc_hqx(data, seed)
+
+
+_ID_CRC: dict[int, int] = {}               # can_id -> CRC register after its 4 bytes
 
 
 class Link(enum.Enum):

@@ -229,7 +229,8 @@ def test_frames_in_another_order_cannot_decide_their_tick(late_run, tmp_path, ca
     after = msgs[msgs.index(slow) + 1]
     assert after.arbitration_id == HOST_CMD and decode(after)["Tick"] == k
     write_candump(tmp_path / "bus.log", msgs, direction=False)
-    _undecided(capsys, tmp_path / "bus.log", late_run / "manifest.json", k + 1)
+    cause = _undecided(capsys, tmp_path / "bus.log", late_run / "manifest.json", k + 1)
+    assert "LastDigest" in cause and "reordered" in cause    # found by the receipt's digest
 
 
 def test_the_hosts_own_recording_with_a_frame_removed_is_undecided_not_a_model_change(
