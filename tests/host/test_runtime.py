@@ -108,7 +108,9 @@ def test_a_bus_that_goes_away_ends_the_run_with_its_error(tmp_path):
         result, summary = run_host(s, bus, tmp_path, bus_spec="broken", bitrate=None,
                                    realtime=False, status=False)
     assert result.host.failed and "send failed" in result.error and "Network is down" in result.error
-    assert result.counts.ticks == 3                       # BUS_ERRORS_TO_TRIP
+    # BUS_ERRORS_TO_TRIP = 3 failed sends in a row; a tick sends HOST_CMD and HOST_RECEIPT
+    # (drivers/bench.dbc, both every tick), so the third fails in the second tick
+    assert result.counts.ticks == 2
 
 
 def test_a_backlog_waiting_before_the_first_tick_is_recorded_first_and_replays(tmp_path):
