@@ -19,8 +19,8 @@ EPILOG = """examples:
   hil replay live runs/sil/frames.blf                (in-process emulator)
   hil replay live runs/sil/frames.blf --bus socketcan:vcan0
   hil replay export runs/sil/frames.blf --to frames.csv
-exit status: check 0 identical, 1 different, 3 incomplete trace; live 0 no divergence,
-  1 diverged; 2 bad input"""
+exit status: check 0 identical, 1 different, 3 incomplete trace, 4 the trace cannot decide
+  the host's inputs (at the tick named); live 0 no divergence, 1 diverged; 2 bad input"""
 
 
 def add_parser(sub) -> None:
@@ -35,14 +35,15 @@ def add_parser(sub) -> None:
                                      "frames it drained and compare each recomputed frame with "
                                      "the recorded one. Exit 0 identical, 1 different, 2 bad "
                                      "input, 3 the trace is not the whole run (cut short, "
-                                     "unreadable tail, bad timestamp, files of two runs).")
+                                     "unreadable tail, bad timestamp, files of two runs), "
+                                     "4 the trace cannot decide the host's inputs.")
     _trace_args(c)
     c.add_argument("--allow-partial", action="store_true",
                    help="check an incomplete trace as far as it goes and say how much that was "
                         "(exit 0/1 on that part)")
     c.add_argument("--order", choices=("auto", "recorded", "bus"), default="auto",
                    help="recorded: the host's own log (direction kept); bus: a recorder's log "
-                        "(direction from the DBC, answers paired by TickEcho); auto: guess")
+                        "(direction from the DBC, drains from the host's receipts); auto: guess")
     for kind in ("ship", "bench", "host", "cycle", "scenario"):
         c.add_argument(f"--{kind}", default=None,
                        help=f"use this {kind} profile (name or path) instead of the recorded one")

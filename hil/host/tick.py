@@ -166,6 +166,9 @@ class HostTick:
                 out.append(drivers.estop(ESTOP_REASONS.get(dec.code, "UNSPECIFIED")))
             elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
                 out.append(drivers.estop(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED")))
+        receipt = drivers.receipt(k)       # which frames this tick drained, for bus recorders
+        if receipt is not None:
+            out.insert(1, receipt)
 
         row = None
         if k % s.signals_every == 0:
