@@ -79,7 +79,7 @@ def run_demo(session: Session, out: Path, realtime: bool = True) -> tuple[int, d
     with emulator_on(session, spec) as peer:
         with open_bus(spec, receive_ids=host_receive_ids(HostDrivers())) as bus:
             result, summary = run_host(session, bus, out, bus_spec=spec, bitrate=None, inject=True,
-                                       realtime=realtime, peer=peer)
+                                       realtime=realtime, peer=peer, command="demo")
     cols = read_csv(out / "signals.csv")
     running = {k: v[cols["mode"] == 2] for k, v in cols.items()}
     ref = reference_run(session.plant, session.cycle, session.settings, session.bench,
@@ -87,7 +87,6 @@ def run_demo(session: Session, out: Path, realtime: bool = True) -> tuple[int, d
     summary["comparison"] = compare(ref.as_dict(), running, session.plant.propulsion.rated_speed_rpm,
                                     t_end=result.host.duration)
     summary["wall_time_s"] = time.perf_counter() - t0
-    summary["command"] = "demo"
     write_json(out / "summary.json", summary)
     t_end = result.host.duration
     events = [(t, label) for t, label in session.scenario.markers() if t <= t_end]

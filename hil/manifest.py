@@ -1,13 +1,25 @@
 """manifest.json: what a run was (config texts, versions, options, events), enough for
-``replay check`` to rebuild the host and say why a recomputed command differs."""
+``replay check`` to rebuild the host and say why a recomputed command differs.
+
+It is written twice: before the first tick (``"completed": false``, no outcome yet), so that a
+run killed outright still leaves the profiles its frames were computed with, and again at the
+end with the outcome (``"completed": true``). Each write replaces the file in one step.
+"""
 
 from __future__ import annotations
 
+import os
 import platform
+import signal
 import sys
+import time
 from importlib import metadata
+from pathlib import Path
 
 from hil import __version__
+from hil.results import write_json
+
+MANIFEST = "manifest.json"
 
 
 def versions() -> dict:
@@ -20,17 +32,57 @@ def versions() -> dict:
     return out
 
 
-def manifest(session, command: str, host, **extra) -> dict:
-    """The manifest of a run of ``command`` with ``session``; ``host`` is its HostTick."""
+def started(session, command: str, inject: bool = True, **extra) -> dict:
+    """The manifest of a run of ``command`` with ``session`` before its first tick (``inject``:
+    the host sends the scenario's BENCH_CTRL frames, as HostTick's argument)."""
     return {
         "command": command,
+        "completed": False,
+        "started_utc": _utc(),
         "versions": versions(),
         "rate_hz": 1.0 / session.settings.dt,
-        "options": session.options,
+        "options": {**session.options, "inject": inject},
         "sources": session.sources,
+        **extra,
+    }
+
+
+def finished(start: dict, host, **extra) -> dict:
+    """``start`` completed with the outcome of the run; ``host`` is its HostTick."""
+    return {
+        **start,
+        "completed": True,
+        "ended_utc": _utc(),
+        "interrupted": interruption(host),
         "events": host.events,
         "final_mode": host.mode.name,
         "reason": host.reason,
         "failed": host.failed,
         **extra,
     }
+
+
+def manifest(session, command: str, host, **extra) -> dict:
+    """The whole manifest of a finished run of ``command`` with ``session``."""
+    return finished(started(session, command), host, **extra)
+
+
+def interruption(host) -> str | None:
+    """The signal (SIGINT, SIGTERM) whose stop request the host consumed first, if any."""
+    for _, text in host.events:
+        if text.startswith("stop requested: "):
+            name = text.removeprefix("stop requested: ").split(" ")[0]
+            if name in signal.Signals.__members__:
+                return name
+    return None
+
+
+def write_manifest(out: Path, data: dict) -> None:
+    """Write ``out``/manifest.json in one step: a kill leaves the old one or the new one."""
+    tmp = out / f".{MANIFEST}.tmp"
+    write_json(tmp, data)
+    os.replace(tmp, out / MANIFEST)
+
+
+def _utc() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())

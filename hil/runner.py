@@ -1,6 +1,7 @@
 """One real-time host run, start to finish: build the host tick of a session, run it on a bus,
-write the run directory (frames, signals.csv, timing.csv, manifest.json, summary.json) and say
-how it went. Shared by ``hil run`` and ``hil demo``."""
+write the run directory (manifest.json before the first tick, then frames, signals.csv,
+timing.csv as it runs, summary.json and the completed manifest at the end) and say how it went.
+Shared by ``hil run`` and ``hil demo``."""
 
 from __future__ import annotations
 
@@ -12,10 +13,12 @@ import can
 import numpy as np
 
 from drivers.busload import check_bus_load
+from hil.errors import ConfigError
 from hil.host.runtime import HostRuntime, RunResult
 from hil.host.tick import HostTick
-from hil.manifest import manifest
-from hil.results import read_csv, run_directory, write_json
+from hil.manifest import finished, started, write_manifest
+from hil.results import read_csv, write_json
+from hil.rundir import create_run_folder
 from hil.session import Session
 from hil.units import m_s_to_kt, rad_s_to_rpm
 
@@ -29,14 +32,20 @@ def host_receive_ids(drivers) -> list[int]:
 def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bitrate: int | None,
              frames_format: str = "blf", inject: bool = False, realtime: bool = True,
              cpu: int | None = None, dma_latency: bool = False, busload_limit: float = 0.7,
-             status: bool = True, peer=None) -> tuple[RunResult, dict]:
+             status: bool = True, peer=None, command: str = "run") -> tuple[RunResult, dict]:
     load = check_bus_load(1.0 / session.settings.dt, bitrate, busload_limit)
-    run_directory(out)
+    create_run_folder(out)
     host = HostTick(session.settings, session.plant, session.cycle, session.scenario,
                     inject=inject, duration=session.options.get("duration"))
     runtime = HostRuntime(host, bus, out, frames_format, realtime=realtime, cpu=cpu,
                           dma_latency=dma_latency, peer=peer,
                           status=_status_line if status and sys.stderr.isatty() else None)
+    start = started(session, command, inject=inject, bus=bus_spec,
+                    frames_file=runtime.frames_path.name)
+    try:
+        write_manifest(out, start)
+    except OSError as exc:      # nothing has been sent yet: a user's mistake, not a bench fault
+        raise ConfigError(out, "--out", f"cannot write the run directory: {exc.strerror or exc}") from None
     print(f"hil run: {session.cycle.name} ({session.scenario.name}) on {bus_spec} at "
           f"{1 / session.settings.dt:g} Hz; bus load {100 * load.load:.1f} % worst case", flush=True)
     t0 = time.perf_counter()
@@ -49,7 +58,7 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
     response = result.response.stats()
     counts = {v.name: n for v, n in host.drivers.receiver.counts.items()}
     summary = {
-        "command": "run", "bus": bus_spec, "wall_time_s": time.perf_counter() - t0,
+        "command": command, "bus": bus_spec, "wall_time_s": time.perf_counter() - t0,
         "real_time_factor": result.counts.ticks * session.settings.dt / (time.perf_counter() - t0), "cycle": session.cycle.name,
         "scenario": session.scenario.name, "estimator": session.settings.emulation.estimator,
         "ticks": result.counts.ticks, "final_mode": host.mode.name, "reason": host.reason,
@@ -67,9 +76,8 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
         summary["peaks"] = {c: float(np.nanmax(np.abs(v))) for c, v in cols.items()
                             if v.size and c != "t_s" and not np.isnan(v).all()}
     write_json(out / "summary.json", summary)
-    write_json(out / "manifest.json", manifest(session, "run", host, bus=bus_spec,
-                                               realtime=str(result.grants),
-                                               frame_counts=counts, frames_file=runtime.frames_path.name))
+    write_manifest(out, finished(start, host, ticks=result.counts.ticks,
+                                 realtime=str(result.grants), frame_counts=counts))
     for line in stats.lines():
         print(line)
     print(f"  of which to the commands on the bus µs: p50 {response.us('p50'):.0f}  "

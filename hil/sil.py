@@ -5,8 +5,9 @@ loop delay (more with ``extra_delay``, for the estimator-stability study)."""
 
 from __future__ import annotations
 
+import signal
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 from hil.bench.emulator import Emulator
@@ -24,6 +25,32 @@ class SilResult:
     ticks: int
     host: HostTick
     emulator: Emulator
+
+
+class StopOnSignals:
+    """SIGINT and SIGTERM during a lockstep run, taken as ``hil run`` takes them
+    (hil.host.runtime): the first asks the host to ramp down to SAFE, a second to stop at once.
+    The run then ends as any run ends, and writes everything it has."""
+
+    def __init__(self, host: HostTick):
+        self.host, self.count, self._previous = host, 0, {}
+
+    def __enter__(self):
+        self._previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._previous.items():
+            signal.signal(s, h)
+
+    def _on_signal(self, signum, frame) -> None:
+        self.count += 1
+        name = signal.Signals(signum).name
+        if self.count == 1:
+            self.host.stop_request = name
+        else:
+            self.host.stop_request = f"{name} (again): stop at once"
+            self.host.supervisor.p = replace(self.host.supervisor.p, stop_timeout_ticks=1)
 
 
 def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int = 0,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from hil.demo import run_demo
+from hil.rundir import add_out_arguments, run_folder
 from hil.session import open_session
 
 
@@ -16,20 +16,21 @@ def add_parser(sub) -> None:
         description="Start the bench emulator and the host on socketcan:vcan0 (or an in-process "
                     "virtual bus), run maneuver_120s with phase 1 opening and the drive "
                     "reconfiguring, and write a run directory with figures against the reference.",
-        epilog="example: hil demo --out runs/demo",
+        epilog="example: hil demo   (then: hil replay check runs/latest/frames.blf)",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--cycle", default="maneuver_120s", help="navigation cycle (default: maneuver_120s)")
     p.add_argument("--scenario", default="open_phase_1",
                    help="fault scenario (default: open_phase_1: phase 1 opens, then reconfiguration)")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
-    p.add_argument("--out", type=Path, default=Path("runs") / "demo", help="run directory (default: runs/demo)")
+    add_out_arguments(p, "demo")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
-    code, summary = run_demo(session, args.out, realtime=not args.no_rt)
+    out = run_folder(args.out, "demo", session.cycle.name, args.overwrite)
+    code, summary = run_demo(session, out, realtime=not args.no_rt)
     if code:
         print(f"hil: demo ended {summary['final_mode']}: {summary['reason'] or summary['error']}",
               file=sys.stderr)

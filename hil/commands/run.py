@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from drivers.bus import open_bus, parse_spec
 from drivers.host import HostDrivers
@@ -12,6 +11,7 @@ from hil.cli import add_bus_argument, add_session_arguments
 from hil.record import FRAME_FORMATS
 from hil.runner import host_receive_ids, run_host
 from hil.report import write_report
+from hil.rundir import add_out_arguments, run_folder
 from hil.session import open_session
 
 
@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
                    help="send the scenario's faults as BENCH_CTRL (emulator only; a real bench "
                         "ignores it); without it the scenario only times the reconfiguration")
     p.add_argument("--format", choices=FRAME_FORMATS, default="blf", help="frame log format")
-    p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/run-CYCLE)")
+    add_out_arguments(p, "run")
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO/mlockall")
     p.add_argument("--cpu", type=int, default=None, help="pin the host to this CPU")
     p.add_argument("--dma-latency", action="store_true", help="hold /dev/cpu_dma_latency at 0")
@@ -41,8 +41,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration)
-    out = args.out or Path("runs") / f"run-{session.cycle.name}"
     _, _, bitrate = parse_spec(args.bus)
+    out = run_folder(args.out, "run", session.cycle.name, args.overwrite)
     ids = host_receive_ids(HostDrivers())
     with open_bus(args.bus, receive_ids=ids) as bus:
         result, summary = run_host(session, bus, out, bus_spec=args.bus, bitrate=bitrate,

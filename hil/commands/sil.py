@@ -4,20 +4,21 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from hil.bench.emulator import Emulator
 from hil.cli import add_session_arguments
 from hil.compare import compare, reference_run
 from hil.figures import overlay_figure, time_figures
 from hil.host.tick import HostTick
-from hil.manifest import manifest
+from hil.errors import ConfigError
+from hil.manifest import finished, interruption, started, write_manifest
 from hil.progress import progress_bar
 from hil.record import FrameRecorder
-from hil.results import run_directory, write_json
+from hil.results import write_json
+from hil.rundir import add_out_arguments, create_run_folder, run_folder
 from hil.session import open_session
 from hil.report import write_report
-from hil.sil import run_sil
+from hil.sil import StopOnSignals, run_sil
 
 
 def add_parser(sub) -> None:
@@ -33,7 +34,7 @@ def add_parser(sub) -> None:
                    help="extra feedback delay, ticks (loop-delay study)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
     p.add_argument("--trace", action="store_true", help="also write frames.blf")
-    p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/sil-CYCLE)")
+    add_out_arguments(p, "sil")
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=run)
 
@@ -52,10 +53,15 @@ def _ticks(text: str) -> int:
 def run(args) -> int:
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration, args.mechanical)
-    out = args.out or Path("runs") / f"sil-{session.cycle.name}"
-    run_directory(out)
+    out = run_folder(args.out, "sil", session.cycle.name, args.overwrite)
+    create_run_folder(out)
+    start = started(session, "sil", frames_file="frames.blf" if args.trace else None)
+    try:
+        write_manifest(out, start)
+    except OSError as exc:
+        raise ConfigError(out, "--out", f"cannot write the run directory: {exc.strerror or exc}") from None
     result, wall = sil_run(session, args, out)
-    summary = write_outputs(result, session, out, wall, args)
+    summary = write_outputs(result, session, out, wall, args, start)
     if not args.no_figures:
         write_report(out)
     c, host = summary["comparison"], result.host
@@ -63,8 +69,11 @@ def run(args) -> int:
           f"{session.settings.emulation.estimator} estimator): {result.ticks:,} ticks in {wall:.1f} s "
           f"({summary['real_time_factor']:.1f}× real time); ended {host.mode.name}"
           f"{': ' + host.reason if host.reason else ''}")
-    print(f"shaft vs reference: max {c['speed_max_diff_pct_rated']:.3f} % of rated speed "
-          f"(at {c['speed_max_diff_at_s']:.1f} s), rms {c['speed_rms_diff_pct_rated']:.3f} % → {out}")
+    if c["speed_max_diff_pct_rated"] is None:
+        print(f"shaft vs reference: nothing to compare (the cycle never ran) → {out}")
+    else:
+        print(f"shaft vs reference: max {c['speed_max_diff_pct_rated']:.3f} % of rated speed "
+              f"(at {c['speed_max_diff_at_s']:.1f} s), rms {c['speed_rms_diff_pct_rated']:.3f} % → {out}")
     return 1 if host.failed else 0
 
 
@@ -76,7 +85,7 @@ def sil_run(session, args, out):
     recorder = FrameRecorder(out / "frames.blf") if args.trace else None
     t0 = time.perf_counter()
     try:
-        with progress_bar(f"sil {session.cycle.name}", host.duration) as update:
+        with StopOnSignals(host), progress_bar(f"sil {session.cycle.name}", host.duration) as update:
             result = run_sil(host, emulator, limit, extra_delay=args.delay, recorder=recorder,
                              progress=update)
     finally:
@@ -85,16 +94,21 @@ def sil_run(session, args, out):
     return result, time.perf_counter() - t0
 
 
-def write_outputs(result, session, out, wall, args) -> dict:
+def write_outputs(result, session, out, wall, args, start: dict) -> dict:
+    """signals.csv, the completed manifest and summary.json first, then the comparison with the
+    reference (a simulation as long as the run) and the figures: a run interrupted while they
+    are computed keeps what it ran."""
     plant, cycle, scenario, settings = session.plant, session.cycle, session.scenario, session.settings
-    table = result.signals
+    table, host = result.signals, result.host
     table.write_csv(out / "signals.csv")
-    ref = reference_run(plant, cycle, settings, session.bench, duration=result.host.duration)
+    write_manifest(out, finished(start, host, ticks=result.ticks))
     emu_cols = table.as_dict()
     running = emu_cols["mode"] == 2  # RUN
     cols_run = {k: v[running] for k, v in emu_cols.items()}
-    comparison = compare(ref.as_dict(), cols_run, plant.propulsion.rated_speed_rpm,
-                         t_end=result.host.duration)
+    # an interrupted run is compared over what it ran
+    t_end = host.duration
+    if interruption(host) and cols_run["t_s"].size:
+        t_end = min(t_end, float(cols_run["t_s"][-1]))
     summary = {
         "command": "sil", "cycle": cycle.name, "scenario": scenario.name,
         "estimator": settings.emulation.estimator, "extra_delay_ticks": args.delay,
@@ -103,12 +117,15 @@ def write_outputs(result, session, out, wall, args) -> dict:
         "final_mode": result.host.mode.name, "reason": result.host.reason,
         "failed": result.host.failed, "k": settings.emulation.k,
         "guard_ticks": int(emu_cols["guard"].max()) if table.n else 0,
-        "comparison": comparison, "peaks": table.peaks(),
+        "interrupted": interruption(host), "comparison": None, "peaks": table.peaks(),
         "host_events": result.host.events, "emulator_events": result.emulator.counts.log,
         "frame_counts": {v.name: n for v, n in result.host.drivers.receiver.counts.items()},
     }
     write_json(out / "summary.json", summary)
-    write_json(out / "manifest.json", manifest(session, "sil", result.host))
+    ref = reference_run(plant, cycle, settings, session.bench, duration=t_end)
+    summary["comparison"] = compare(ref.as_dict(), cols_run, plant.propulsion.rated_speed_rpm,
+                                    t_end=t_end)
+    write_json(out / "summary.json", summary)
     if not args.no_figures:
         events = scenario.markers()
         time_figures(cols_run, out, torque_base=plant.rated_torque, title="sil", events=events)
