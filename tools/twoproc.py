@@ -11,7 +11,7 @@ can's udp_multicast on 239.74.163.2, which must never leave loopback.) Steps:
    this user may ask for it; waits for its "hil bench: on" line;
 3. ``hil run --bus ... --inject``, the real-time host;
 4. optionally SIGKILL the emulator (``--kill-bench-after S``) or SIGINT the host
-   (``--interrupt-host-after S``) S seconds into the host's run;
+   (``--interrupt-host-after S``) once the host has run S seconds of ticks;
 5. SIGINT the emulator, keep its final counts line.
 
 It then reads the run directory and prints: frames lost (a command without its DRIVE_FB and
@@ -46,6 +46,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 BUS = "udp_multicast:239.74.163.2"   # python-can's DEFAULT_GROUP_IPv4; see tools/netns
+# a process's start (imports, profiles, mlockall) took 44 s here with both cores busy: the
+# emulator waits that long for the host's first frame, and twoproc for each process's first line
+START_S = 240
 NETNS = ROOT / "tools" / "netns"
 DBC = ROOT / "drivers" / "bench.dbc"
 # ``hil bench`` asks for no real-time treatment itself (its garbage collector stays on: 0.6-4 ms
@@ -86,6 +89,17 @@ def wait_for_line(path: Path, pattern: str, proc: subprocess.Popen, timeout: flo
     return None
 
 
+def wait_for_ticks(timing: Path, ticks: float, proc: subprocess.Popen, timeout: float) -> bool:
+    """Whether the host recorded ``ticks`` ticks in its timing.csv (one row each, flushed every
+    0.5 s) before it ended or ``timeout`` ran out."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if timing.exists() and timing.read_bytes().count(b"\n") - 1 >= ticks:
+            return True
+        time.sleep(0.02)
+    return False
+
+
 def stop(proc: subprocess.Popen, sig=signal.SIGINT, grace: float = 10.0) -> int:
     if proc.poll() is None:
         proc.send_signal(sig)
@@ -115,7 +129,7 @@ def host_profile_copy(out: Path, rate: float | None, link_timeout_ticks: int | N
 class LogFigures:
     commands: int = 0                 # HOST_CMD frames in the log
     ticks_in_order: bool = True       # their Tick counts 0, 1, 2, ... without a gap
-    answerable: int = 0               # commands whose answers the host could still drain
+    answerable: int = 0               # commands up to the newest one the host drained an answer to
     lost: int = 0                     # ... of which without both DRIVE_FB and LOAD_FB
     late: int = 0                     # answers drained more than one tick after their command
     max_delay_ticks: int = 0          # the latest answer: drained this many ticks after its command
@@ -184,9 +198,10 @@ def read_log(path: Path) -> LogFigures:
             f.last_motor_torque_Nm = float(values["MotorTorque"])
     f.commands = n + 1
     f.estop_last = last == ESTOP
-    # answers to command j are drained at tick j+1 or later; the last tick the host drained
-    # is the one before its final (leave-safe) command
-    f.answerable = max(0, f.commands - 2)
+    # answers to command j are drained at tick j+1 or later, and each controller answers in
+    # order: a command is answerable up to the newest one any answer was drained for (on a busy
+    # machine the answers to the last few commands arrive after the host's last drain)
+    f.answerable = max(answered, default=-1) + 1
     f.lost = sum(1 for j in range(f.answerable) if answered.get(j) != {DRIVE_FB, LOAD_FB})
     f.rx_ids = sorted(seen_ids)
     return f
@@ -256,7 +271,7 @@ def measure(a: argparse.Namespace) -> Outcome:
             sys.exit(f"twoproc: hil sil failed ({sil.returncode}): {sil.stderr.strip()}")
         print(f"twoproc: hil sil done in {time.perf_counter() - t:.1f} s", flush=True)
 
-    bench_cmd = py + ["bench", "--bus", BUS, "--accept-bench-ctrl", "--idle-exit", "30",
+    bench_cmd = py + ["bench", "--bus", BUS, "--accept-bench-ctrl", "--idle-exit", str(START_S),
                       "--watchdog-ms", f"{a.watchdog_ms:g}"]
     bench_cmd += ["--host", str(host_profile)] if host_profile else []   # its rate_hz
     bench_cmd += ["--mechanical"] if a.mechanical else []
@@ -273,7 +288,7 @@ def measure(a: argparse.Namespace) -> Outcome:
         bench = subprocess.Popen(prefix + bench_cmd, stdout=f, stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, cwd=ROOT, env=env)
     try:
-        if wait_for_line(bench_out, r"^hil bench: on .*$", bench, 60) is None:
+        if wait_for_line(bench_out, r"^hil bench: on .*$", bench, START_S) is None:
             print(bench_out.read_text(), file=sys.stderr)
             sys.exit(2)
         run_cmd = py + ["run", "--bus", BUS, *common, "--inject", "--out", str(out / "run")]
@@ -285,12 +300,14 @@ def measure(a: argparse.Namespace) -> Outcome:
                                     cwd=ROOT, env=env)
         limit = (a.duration or 1e5) + 120
         if a.kill_bench_after is not None or a.interrupt_host_after is not None:
-            if wait_for_line(host_out, r"^hil run: .* Hz", host, 60) is None:
+            if wait_for_line(host_out, r"^hil run: .* Hz", host, START_S) is None:
                 host.wait(10)
             else:
                 after = a.kill_bench_after if a.kill_bench_after is not None \
                     else a.interrupt_host_after
-                time.sleep(after)
+                # S seconds of the host's ticks, not of the clock: on a busy machine its start
+                # (mlockall, the links settling) took more than 5 s after that line
+                wait_for_ticks(out / "run" / "timing.csv", after * _rate(a), host, limit)
                 res.event_after_s, res.event_time = after, time.time()
                 if a.kill_bench_after is not None:
                     res.event = "emulator killed (SIGKILL)"

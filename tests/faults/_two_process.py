@@ -1,8 +1,12 @@
 """Run inside tools/netns (a loopback-only network namespace): ``hil bench`` and ``hil run`` as
 two processes on udp_multicast; the host is killed with SIGKILL mid-run. Prints one JSON line:
-what the bench says it did after the host vanished, and what the host's recording holds.
+what the bench says it did after the host vanished, and where the host's run directory is.
 
     tools/netns run -- .venv/bin/python tests/faults/_two_process.py OUT_DIR
+
+Both ends get the timeouts this test needs on a busy machine, not the shipped ones: with both
+cores busy, datagrams on loopback reach the other process up to 10 ticks late (measured here),
+which the shipped 3-tick link timeout takes for a lost drive before the host is ever killed.
 """
 
 from __future__ import annotations
@@ -22,6 +26,12 @@ import can
 ROOT = Path(__file__).resolve().parents[2]
 BUS = "udp_multicast:239.74.163.2"
 HIL = [sys.executable, "-m", "hil"]
+LINK_TIMEOUT_TICKS = 50      # the host's (as tests/twoproc): 1 kHz ticks
+WATCHDOG_MS = 200            # the bench's command watchdog
+START_S = 240                # a process's start took 44 s here with both cores busy
+
+sys.path.insert(0, str(ROOT / "tools"))
+from twoproc import host_profile_copy  # noqa: E402
 
 
 def wait_for(predicate, timeout: float, what: str):
@@ -41,17 +51,20 @@ def attempt(out: Path) -> dict | str:
     bench_out = out / "bench.out"
     with open(bench_out, "wb") as f:
         bench = subprocess.Popen(fifo + HIL + ["bench", "--bus", BUS, "--mechanical",
-                                               "--watchdog-ms", "20", "--idle-exit", "60"],
+                                               "--watchdog-ms", str(WATCHDOG_MS), "--idle-exit", str(START_S)],
                                  stdout=f, stderr=subprocess.STDOUT, cwd=ROOT)
     run_dir = out / "run"
     try:
-        wait_for(lambda: "hil bench: on" in bench_out.read_text(), 60, "the bench")
-        host = subprocess.Popen(HIL + ["run", "--bus", BUS, "--duration", "60", "--out", str(run_dir)],
+        wait_for(lambda: "hil bench: on" in bench_out.read_text(), START_S, "the bench")
+        host_yaml = host_profile_copy(out, None, LINK_TIMEOUT_TICKS)
+        host = subprocess.Popen(HIL + ["run", "--bus", BUS, "--duration", "60", "--host", str(host_yaml),
+                                       "--out", str(run_dir)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
         timing = run_dir / "timing.csv"
         # well into the run: 1.6 s of ticks flushed (RUN starts ~0.05 s in)
         wait_for(lambda: host.poll() is not None or
-                 (timing.exists() and timing.read_text().count("\n") > 1600), 60, "the host's ticks")
+                 (timing.exists() and timing.read_text().count("\n") > 1600), START_S,
+                 "the host's ticks")
         if host.poll() is not None:
             summary = json.loads((run_dir / "summary.json").read_text())
             return f"{summary['final_mode']}: {summary['reason']}"
@@ -70,7 +83,8 @@ def attempt(out: Path) -> dict | str:
     cmds = sum(1 for m in frames if m.arbitration_id == 0x080 and not m.is_rx)
     return {"bench_answered": answered, "watchdog_trips": watchdog,
             "watchdog_after_ticks": int(trip.group(1)) if trip else None,
-            "logged_commands": cmds, "logged_frames": len(frames), "bench_output": text}
+            "logged_commands": cmds, "logged_frames": len(frames), "bench_output": text,
+            "run_dir": str(run_dir), "watchdog_ms": WATCHDOG_MS}
 
 
 def main(out: Path) -> int:

@@ -78,23 +78,32 @@ def _netns_works() -> str | None:
 
 def test_host_killed_with_sigkill_bench_zeroes_torque_and_the_log_is_readable(tmp_path):
     """Two processes on udp_multicast in a loopback-only namespace: kill -9 the host; the
-    emulator latches torque off after its 20 ms command timeout, and the host's recording is
-    readable and short of at most one flush interval (profiles/host.yaml: 0.5 s = 500 ticks)."""
+    emulator latches torque off once its command watchdog runs out, and the host's recording is
+    readable, short of at most one flush interval (profiles/host.yaml: 0.5 s = 500 ticks), and
+    replays identical up to its last flushed frame with the manifest written before the first
+    tick. The pair runs with the timeouts a busy machine needs (tests/faults/_two_process.py)."""
+    from hil.replay.check import check
     why = _netns_works()
     if why:
         pytest.skip(f"no private network namespace here: {why}")
     done = subprocess.run([str(ROOT / "tools" / "netns"), "run", "--", sys.executable,
                            str(Path(__file__).with_name("_two_process.py")), str(tmp_path)],
-                          capture_output=True, text=True, timeout=180, cwd=ROOT)
+                          capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     r = json.loads(done.stdout.strip().splitlines()[-1])
+    watchdog_ticks = r["watchdog_ms"]       # at 1 kHz
     assert r["watchdog_trips"] == 1, r["bench_output"]
-    # more than 20 ticks of 1 ms (hil bench --watchdog-ms 20), checked once per bench loop: a
-    # few ticks late on a loaded machine
-    assert 21 <= r["watchdog_after_ticks"] <= 30, r["bench_output"]
+    # more than the watchdog's ticks without a command, checked once per bench loop: a few
+    # ticks late on a loaded machine
+    assert watchdog_ticks < r["watchdog_after_ticks"] <= watchdog_ticks + 10, r["bench_output"]
     assert r["logged_commands"] > 1000
     lost = r["bench_answered"] - r["logged_commands"]
     assert lost <= 500 + 2, r                             # + the commands in flight
+    run = Path(r["run_dir"])
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["completed"] is False and "final_mode" not in manifest
+    res = check(run / "frames.blf")
+    assert res.identical and res.ticks == r["logged_commands"], "\n".join(res.lines())
 
 
 @pytest.mark.parametrize("fault, why", [

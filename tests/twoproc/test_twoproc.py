@@ -62,7 +62,7 @@ def twoproc(tmp_path: Path, *args: str) -> dict:
     out, figures = tmp_path / "twoproc", tmp_path / "twoproc.json"
     done = subprocess.run([str(NETNS), "run", "--", sys.executable, str(TWOPROC), "--no-sil",
                            "--mechanical", "--out", str(out), "--json", str(figures), *args],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert figures.exists(), done.stdout + done.stderr
     r = json.loads(figures.read_text())
     r["stdout"], r["out"] = done.stdout, out
@@ -71,6 +71,11 @@ def twoproc(tmp_path: Path, *args: str) -> dict:
 
 def bench_count(line: str, what: str) -> int:
     return int(re.search(rf"{what} (\d+)", line).group(1))
+
+
+def bench_answered(line: str) -> int:
+    """The commands the emulator says it answered (its final line)."""
+    return int(re.search(r"([\d,]+) commands answered", line).group(1).replace(",", ""))
 
 
 def starved(r: dict) -> bool:
@@ -94,8 +99,9 @@ def test_a_short_run_at_1_khz_loses_no_frame_and_completes(netns, tmp_path):
     assert s["ticks"] >= duration * RATE_HZ
     # every tick's command in the log, in order, one more for the final disabled command
     assert log["commands"] == s["ticks"] + 1 and log["ticks_in_order"]
-    # no frame lost: every command the host could still drain an answer to was answered by
-    # both controllers; DRIVE_FB2 came with every 10th command
+    # no frame lost: every command reached the emulator, and every one up to the last the host
+    # drained an answer to was answered by both controllers; DRIVE_FB2 with every 10th command
+    assert bench_answered(r["bench_line"]) == log["commands"], r["bench_line"]
     assert log["lost"] == 0, r["stdout"]
     assert abs(log["drive_fb2"] - log["answerable"] / 10) <= 2
     # no bad frame on either side
@@ -132,10 +138,12 @@ def test_ctrl_c_on_the_host_stops_it_safe_and_the_emulator_zeroes_its_torque(net
     r = twoproc(tmp_path, "--duration", "8", "--interrupt-host-after", "5", *TOLERANT)
     s, log = r["summary"], r["log"]
     # an operator's stop is not a failure: SAFE, exit 0, said on stdout
-    assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and not s["failed"], r["stdout"]
+    assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and not s["failed"], \
+        f"{s['final_mode']}: {s['reason']}\n{r['stdout']}"
     assert s["reason"] == "SIGINT" and r["host_final"] == "hil run: ended SAFE: SIGINT"
     assert s["ticks"] < 8 * RATE_HZ
     assert log["commands"] == s["ticks"] + 1 and log["ticks_in_order"] and log["lost"] == 0
+    assert bench_answered(r["bench_line"]) == log["commands"], r["bench_line"]
     # the emulator's last answers, to the host's disabled commands: drive not running, no
     # torque from either machine
     assert log["last_drive_state"] == "READY"
