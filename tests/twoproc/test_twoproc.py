@@ -24,13 +24,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import can
+import cantools
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 NETNS = ROOT / "tools" / "netns"
 TWOPROC = ROOT / "tools" / "twoproc.py"
 RATE_HZ = 1000                         # profiles/host.yaml, the shipped rate
-TOLERANT = ["--link-timeout-ticks", "50", "--watchdog-ms", "200"]
+HOST_CMD, DRIVE_FB, LOAD_FB = 0x080, 0x180, 0x190   # drivers/bench.dbc
+LINK_TIMEOUT_TICKS = 50
+TOLERANT = ["--link-timeout-ticks", str(LINK_TIMEOUT_TICKS), "--watchdog-ms", "200"]
 
 pytestmark = pytest.mark.slow
 
@@ -78,22 +82,45 @@ def bench_answered(line: str) -> int:
     return int(re.search(r"([\d,]+) commands answered", line).group(1).replace(",", ""))
 
 
+def answered_last(frames: Path) -> float:
+    """When the host sent the command that the last feedback it drained answers (its TickEcho,
+    the command's Tick modulo 256, resolved to the newest such command then sent)."""
+    db = cantools.database.load_file(str(ROOT / "drivers" / "bench.dbc"))
+    sent, n, last = {}, -1, None
+    for m in can.LogReader(str(frames)):
+        if not m.is_rx and m.arbitration_id == HOST_CMD:
+            n += 1
+            sent[n] = m.timestamp
+        elif m.is_rx and m.arbitration_id in (DRIVE_FB, LOAD_FB):
+            echo = db.decode_message(m.arbitration_id, bytes(m.data))["TickEcho"]
+            last = n - ((n - echo) % 256)
+    return sent[last]
+
+
 def starved(r: dict) -> bool:
-    """The VM took the CPUs away (more than 5 % of the deadlines missed under SCHED_FIFO): the
-    run measured the machine, not the programs. Seen here once in a CI run: 2,141 missed in
-    6,540 ticks, wake-up p99 3.7 ms, answers 11 ticks late."""
+    """The VM took the CPUs away, and the run measured the machine, not the programs: more than
+    5 % of the deadlines missed under SCHED_FIFO (seen once in a CI run: 2,141 missed in 6,540
+    ticks, wake-up p99 3.7 ms, answers 11 ticks late), or an answer drained later than the link
+    timeout the run was given, for which the host rightly takes its controller for lost (seen
+    with both cores busy and other work on the machine: 69 ticks late)."""
     sched = r["summary"].get("scheduler", {})
-    return sched.get("missed_deadlines", 0) > 0.05 * max(1, r["summary"].get("ticks", 0))
+    return sched.get("missed_deadlines", 0) > 0.05 * max(1, r["summary"].get("ticks", 0)) or \
+        r["log"].get("max_delay_ticks", 0) > LINK_TIMEOUT_TICKS
+
+
+def unstarved(tmp_path: Path, *args: str) -> dict:
+    """twoproc with a fresh pair when the machine, not the run, failed (3 attempts)."""
+    for attempt in range(3):
+        r = twoproc(tmp_path / f"try{attempt}", *args, *TOLERANT)
+        if not starved(r):
+            return r
+    pytest.fail(f"the machine starved all 3 attempts:\n{r['stdout']}")
 
 
 def test_a_short_run_at_1_khz_loses_no_frame_and_completes(netns, tmp_path):
     duration = 6.0
-    for attempt in range(3):        # a fresh pair when the machine, not the run, failed
-        r = twoproc(tmp_path / f"try{attempt}", "--duration", f"{duration:g}", *TOLERANT)
-        if not starved(r):
-            break
+    r = unstarved(tmp_path, "--duration", f"{duration:g}")
     s, log = r["summary"], r["log"]
-    assert not starved(r), f"the machine starved all 3 attempts:\n{r['stdout']}"
     assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and s["reason"] == "cycle complete", \
         r["stdout"]
     assert s["ticks"] >= duration * RATE_HZ
@@ -112,8 +139,8 @@ def test_a_short_run_at_1_khz_loses_no_frame_and_completes(netns, tmp_path):
 
 def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_complete(
         netns, tmp_path):
-    timeout = 50                                     # TOLERANT's link timeout, ticks
-    r = twoproc(tmp_path, "--duration", "8", "--kill-bench-after", "3", *TOLERANT)
+    timeout = LINK_TIMEOUT_TICKS
+    r = unstarved(tmp_path, "--duration", "8", "--kill-bench-after", "3")
     s, log = r["summary"], r["log"]
     assert r["bench_exit"] == -9                      # SIGKILL: it said nothing more
     # non-zero exit and one line saying why
@@ -121,9 +148,9 @@ def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_
     assert len(r["host_stderr"]) == 1 and re.match(
         r"hil: run ended FAULT: (drive|load) controller lost", r["host_stderr"][0]), r["host_stderr"]
     assert s["failed"] and s["final_mode"] == "FAULT"
-    # nothing came from the dead process: the last frame the host drained was on the wire
-    # before the kill (a few ms of datagrams in flight at most)
-    assert log["last_rx_time"] < r["event_time"] + 0.02 < log["estop_time"]
+    # nothing came from the dead process: the last answer the host drained answers a command
+    # sent before the kill (however late a busy machine delivered it), and the ESTOP came after
+    assert answered_last(r["out"] / "run" / "frames.blf") < r["event_time"] < log["estop_time"]
     # lost when the last good frame is older than the timeout: the first tick after the
     # last drain at which its age exceeds the timeout (one tick sooner for a controller that
     # answered once less before dying)
@@ -135,7 +162,7 @@ def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_
 
 
 def test_ctrl_c_on_the_host_stops_it_safe_and_the_emulator_zeroes_its_torque(netns, tmp_path):
-    r = twoproc(tmp_path, "--duration", "8", "--interrupt-host-after", "5", *TOLERANT)
+    r = unstarved(tmp_path, "--duration", "8", "--interrupt-host-after", "5")
     s, log = r["summary"], r["log"]
     # an operator's stop is not a failure: SAFE, exit 0, said on stdout
     assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and not s["failed"], \
