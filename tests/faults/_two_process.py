@@ -29,6 +29,10 @@ HIL = [sys.executable, "-m", "hil"]
 LINK_TIMEOUT_TICKS = 50      # the host's (as tests/twoproc): 1 kHz ticks
 WATCHDOG_MS = 200            # the bench's command watchdog
 START_S = 240                # a process's start took 44 s here with both cores busy
+# the watchdog is checked once per bench loop (1 ms): a trip this much later than its timeout
+# means the bench was not scheduled (94 ms once here, other work's SCHED_FIFO processes on both
+# cores): the pair measured the machine and is tried again
+TRIP_LATE_TICKS = 10
 
 sys.path.insert(0, str(ROOT / "tools"))
 from twoproc import host_profile_copy  # noqa: E402
@@ -71,7 +75,7 @@ def attempt(out: Path) -> dict | str:
         time.sleep(0.237)   # somewhere between two flushes
         host.send_signal(signal.SIGKILL)
         host.wait()
-        time.sleep(0.5)
+        time.sleep(1.0)
     finally:
         bench.send_signal(signal.SIGINT)
         bench.wait(20)
@@ -89,16 +93,19 @@ def attempt(out: Path) -> dict | str:
 
 def main(out: Path) -> int:
     # a loaded machine can make the host lose the bench by itself before it is killed (udp on
-    # loopback has no real-time guarantee): then try again with a fresh pair, and say so
-    ended_early = []
+    # loopback has no real-time guarantee), or hold the bench off its watchdog check: then try
+    # again with a fresh pair, and say so
+    starved = []
     for i in range(3):
         r = attempt(out / f"attempt{i}")
+        if isinstance(r, dict) and (r["watchdog_after_ticks"] or 0) > WATCHDOG_MS + TRIP_LATE_TICKS:
+            r = f"bench starved: watchdog tripped {r['watchdog_after_ticks']} ticks after the last command"
         if isinstance(r, dict):
-            r["ended_early"] = ended_early
+            r["starved"], r["trip_late_ticks"] = starved, TRIP_LATE_TICKS
             print(json.dumps(r))
             return 0
-        ended_early.append(r)
-    raise SystemExit(f"the host never ran long enough to be killed: {ended_early}")
+        starved.append(r)
+    raise SystemExit(f"the machine starved all 3 pairs: {starved}")
 
 
 if __name__ == "__main__":

@@ -94,8 +94,9 @@ def test_host_killed_with_sigkill_bench_zeroes_torque_and_the_log_is_readable(tm
     watchdog_ticks = r["watchdog_ms"]       # at 1 kHz
     assert r["watchdog_trips"] == 1, r["bench_output"]
     # more than the watchdog's ticks without a command, checked once per bench loop: a few
-    # ticks late on a loaded machine
-    assert watchdog_ticks < r["watchdog_after_ticks"] <= watchdog_ticks + 10, r["bench_output"]
+    # ticks late on a loaded machine (a pair whose bench was held off longer is tried again)
+    assert watchdog_ticks < r["watchdog_after_ticks"] <= watchdog_ticks + r["trip_late_ticks"], \
+        r["bench_output"]
     assert r["logged_commands"] > 1000
     lost = r["bench_answered"] - r["logged_commands"]
     assert lost <= 500 + 2, r                             # + the commands in flight

@@ -102,10 +102,17 @@ def starved(r: dict) -> bool:
     5 % of the deadlines missed under SCHED_FIFO (seen once in a CI run: 2,141 missed in 6,540
     ticks, wake-up p99 3.7 ms, answers 11 ticks late), or an answer drained later than the link
     timeout the run was given, for which the host rightly takes its controller for lost (seen
-    with both cores busy and other work on the machine: 69 ticks late)."""
-    sched = r["summary"].get("scheduler", {})
-    return sched.get("missed_deadlines", 0) > 0.05 * max(1, r["summary"].get("ticks", 0)) or \
-        r["log"].get("max_delay_ticks", 0) > LINK_TIMEOUT_TICKS
+    with both cores busy and other work on the machine: 69 ticks late, or never before the
+    host gave up)."""
+    s, log = r["summary"], r["log"]
+    if s.get("scheduler", {}).get("missed_deadlines", 0) > 0.05 * max(1, s.get("ticks", 0)):
+        return True
+    if log.get("max_delay_ticks", 0) > LINK_TIMEOUT_TICKS:
+        return True
+    # a controller lost, though the emulator was alive and answered every command the host
+    # sent: its answers came later than the timeout (none did in the end)
+    return "controller lost" in str(s.get("reason")) and r["bench_exit"] != -9 and \
+        bool(r["bench_line"]) and bench_answered(r["bench_line"]) == log.get("commands")
 
 
 def unstarved(tmp_path: Path, *args: str) -> dict:
