@@ -4,21 +4,21 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from hil.bench.emulator import Emulator
 from hil.cli import add_session_arguments, number
 from hil.compare import compare, reference_run
-from hil.errors import HilError
 from hil.figures import overlay_figure, time_figures
-from hil.host.supervisor import Mode
 from hil.host.tick import HostTick
-from hil.manifest import manifest, trace_record
+from hil.errors import ConfigError, HilError
+from hil.manifest import finished, interruption, started, trace_record, write_manifest
 from hil.progress import progress_bar
 from hil.record import FrameRecorder
-from hil.results import run_directory, write_json
+from hil.results import write_json
+from hil.rundir import add_out_arguments, create_run_folder, run_folder
 from hil.session import open_session
 from hil.report import write_report
+from hil.host.signals import OperatorSignals
 from hil.sil import run_sil
 
 
@@ -35,7 +35,7 @@ def add_parser(sub) -> None:
                    help="extra feedback delay, ticks (loop-delay study; 0 to 50)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
     p.add_argument("--trace", action="store_true", help="also write frames.blf")
-    p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/sil-CYCLE)")
+    add_out_arguments(p, "sil")
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=run)
 
@@ -43,26 +43,28 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration, args.mechanical)
-    out = args.out or Path("runs") / f"sil-{session.cycle.name}"
-    run_directory(out)
+    out = run_folder(args.out, "sil", session.cycle.name, args.overwrite)
+    create_run_folder(out)
+    start = started(session, "sil", frames_file="frames.blf" if args.trace else None)
+    try:
+        write_manifest(out, start)
+    except OSError as exc:
+        raise ConfigError(out, "--out", f"cannot write the run directory: {exc.strerror or exc}") from None
     result, wall, trace = sil_run(session, args, out)
-    host = result.host
-    if not (result.signals.as_dict()["mode"] == Mode.RUN).any():
-        # nothing ran that the reference could be compared with: say where it stopped
-        result.signals.write_csv(out / "signals.csv")
-        raise HilError(f"sil {session.cycle.name}: the host recorded nothing in RUN to compare: "
-                       f"it ended in {host.mode.name} after {result.ticks:,} ticks"
-                       f"{' (' + host.reason + ')' if host.reason else ''}; signals.csv in {out}")
-    summary = write_outputs(result, session, out, wall, args, trace)
+    summary = write_outputs(result, session, out, wall, args, start, trace)
     if not args.no_figures:
         write_report(out)
-    c = summary["comparison"]
+    c, host = summary["comparison"], result.host
     print(f"sil {session.cycle.name} ({session.scenario.name}, "
           f"{session.settings.emulation.estimator} estimator): {result.ticks:,} ticks in {wall:.1f} s "
           f"({summary['real_time_factor']:.1f}× real time); ended {host.mode.name}"
           f"{': ' + host.reason if host.reason else ''}")
+    if c["speed_max_diff_pct_rated"] is None:   # every file is written: say where it stopped
+        raise HilError(f"sil {session.cycle.name}: the host recorded nothing in RUN to compare: "
+                       f"it ended in {host.mode.name} after {result.ticks:,} ticks"
+                       f"{' (' + host.reason + ')' if host.reason else ''}; its files are in {out}")
     print(f"shaft vs reference: max {c['speed_max_diff_pct_rated']:.3f} % of rated speed "
-          f"(at {c['speed_max_diff_at_s']:.1f} s), rms {c['speed_rms_diff_pct_rated']:.3f} % → {out}")
+              f"(at {c['speed_max_diff_at_s']:.1f} s), rms {c['speed_rms_diff_pct_rated']:.3f} % → {out}")
     return 1 if host.failed else 0
 
 
@@ -78,25 +80,31 @@ def sil_run(session, args, out):
     recorder = FrameRecorder(out / "frames.blf") if args.trace else None
     t0 = time.perf_counter()
     try:
-        with progress_bar(f"sil {session.cycle.name}", host.duration) as update:
+        with OperatorSignals() as signals, \
+                progress_bar(f"sil {session.cycle.name}", host.duration) as update:
             result = run_sil(host, emulator, limit, extra_delay=args.delay, recorder=recorder,
-                             progress=update)
+                             progress=update, signals=signals)
     finally:
         if recorder is not None:
             recorder.close()
     return result, time.perf_counter() - t0, trace_record(recorder)
 
 
-def write_outputs(result, session, out, wall, args, trace=None) -> dict:
+def write_outputs(result, session, out, wall, args, start: dict, trace=None) -> dict:
+    """signals.csv, the completed manifest and summary.json first, then the comparison with the
+    reference (a simulation as long as the run) and the figures: a run interrupted while they
+    are computed keeps what it ran."""
     plant, cycle, scenario, settings = session.plant, session.cycle, session.scenario, session.settings
-    table = result.signals
+    table, host = result.signals, result.host
     table.write_csv(out / "signals.csv")
-    ref = reference_run(plant, cycle, settings, session.bench, duration=result.host.duration)
+    write_manifest(out, finished(start, host, ticks=result.ticks, trace=trace))
     emu_cols = table.as_dict()
     running = emu_cols["mode"] == 2  # RUN
     cols_run = {k: v[running] for k, v in emu_cols.items()}
-    comparison = compare(ref.as_dict(), cols_run, plant.propulsion.rated_speed_rpm,
-                         t_end=result.host.duration)
+    # an interrupted run is compared over what it ran
+    t_end = host.duration
+    if interruption(host) and cols_run["t_s"].size:
+        t_end = min(t_end, float(cols_run["t_s"][-1]))
     summary = {
         "command": "sil", "cycle": cycle.name, "scenario": scenario.name,
         "estimator": settings.emulation.estimator, "extra_delay_ticks": args.delay,
@@ -105,12 +113,15 @@ def write_outputs(result, session, out, wall, args, trace=None) -> dict:
         "final_mode": result.host.mode.name, "reason": result.host.reason,
         "failed": result.host.failed, "k": settings.emulation.k,
         "guard_ticks": int(emu_cols["guard"].max()) if table.n else 0,
-        "comparison": comparison, "peaks": table.peaks(),
+        "interrupted": interruption(host), "comparison": None, "peaks": table.peaks(),
         "host_events": result.host.events, "emulator_events": result.emulator.counts.log,
         "frame_counts": {v.name: n for v, n in result.host.drivers.receiver.counts.items()},
     }
     write_json(out / "summary.json", summary)
-    write_json(out / "manifest.json", manifest(session, "sil", result.host, trace=trace))
+    ref = reference_run(plant, cycle, settings, session.bench, duration=t_end)
+    summary["comparison"] = compare(ref.as_dict(), cols_run, plant.propulsion.rated_speed_rpm,
+                                    t_end=t_end)
+    write_json(out / "summary.json", summary)
     if not args.no_figures:
         events = scenario.markers()
         time_figures(cols_run, out, torque_base=plant.rated_torque, title="sil", events=events)

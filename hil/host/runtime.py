@@ -19,7 +19,6 @@ the host keeps for the manifest: a replay gives each back at its tick.
 
 from __future__ import annotations
 
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,8 +31,10 @@ from hil.host.inputs import Input, Kind
 from hil.host.reasons import Reason
 from hil.host.rt import Grants, release, request_realtime
 from hil.host.scheduler import Scheduler
+from hil.host.signals import OperatorSignals
 from hil.host.timing import Series
 from hil.host.tick import HOST_COLUMNS, HostTick
+from hil.manifest import trace_record
 from hil.record import CsvStream, FrameRecorder
 
 MAX_DRAIN = 64          # frames drained per tick at most: a babbling node cannot stall the tick
@@ -62,6 +63,7 @@ class RunResult:
     grants: Grants
     response: Series
     error: str = ""
+    trace: dict | None = None     # what the frames file holds (manifest's ``trace``), once closed
 
 
 class HostRuntime:
@@ -74,22 +76,7 @@ class HostRuntime:
         self.status = status          # callable(host, counts, n) every ~0.25 s, or None
         self.peer = peer              # callable(n) after each tick's sends: an in-process bus peer
         self.counts = RunCounts()
-        self._signals = 0
-        self._pending: list[Input] = []   # the next tick's inputs
-
-    def _on_signal(self, signum, frame) -> None:
-        self._signals += 1
-        name = signal.Signals(signum).name
-        # a second signal: the operator will not wait for the ramp
-        self._pending.append(tick_inputs.stop(name) if self._signals == 1
-                             else tick_inputs.stop_now(name))
-
-    def _take_inputs(self) -> tuple[Input, ...]:
-        if not self._pending:
-            return ()
-        # a signal arriving in between lands in the new list: next tick's
-        taken, self._pending = self._pending, []
-        return tuple(taken)
+        self.signals = OperatorSignals()   # the next tick's inputs: signals, failures seen
 
     def run(self) -> RunResult:
         host, bus, counts = self.host, self.bus, self.counts
@@ -97,7 +84,7 @@ class HostRuntime:
             else request_realtime(priority=0, lock_memory=False)
         sched = Scheduler(1.0 / host.s.dt, fifo=grants.fifo)
         self.response = response = Series()   # wake-up → the tick's commands on the bus
-        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        self.signals.__enter__()
         error = ""
         # a recording that fails (disk full) must not end the run with torque on the shaft:
         # its streams stop writing and the host ramps down to SAFE, saying why
@@ -121,7 +108,7 @@ class HostRuntime:
                 k, late = sched.wait_next()
                 t_wake = time.monotonic_ns()
                 frames = self._drain()
-                out = host.step(n, frames, self._take_inputs())
+                out = host.step(n, frames, self.signals.take())
                 sent = [m for m in out.frames if self._send(m)]
                 t_out = time.monotonic_ns()
                 response.add(t_out - t_wake)
@@ -148,7 +135,7 @@ class HostRuntime:
                     raise BusError(self._bus_error)
                 if self.record_error and not self._record_stop:
                     self._record_stop = True
-                    self._pending.append(Input(Kind.STOP, Reason.RECORDING_FAILED,
+                    self.signals.add(Input(Kind.STOP, Reason.RECORDING_FAILED,
                                                f"recording failed: {self.record_error}"))
                 if host.done:
                     done_at = n if done_at is None else done_at
@@ -159,16 +146,15 @@ class HostRuntime:
                 error, code = str(exc), Reason.BUS_FAILED
             else:
                 error, code = f"recording failed: {exc}", Reason.RECORDING_FAILED
-            self._pending.append(Input(Kind.FAIL, code, error))
+            self.signals.add(Input(Kind.FAIL, code, error))
         except BaseException as exc:
             error = f"{type(exc).__name__}: {exc}"
-            self._pending.append(Input(Kind.FAIL, Reason.ABORTED, f"aborted: {error}"))
+            self.signals.add(Input(Kind.FAIL, Reason.ABORTED, f"aborted: {error}"))
             raise
         finally:
             sched.stop()
             self._leave(n, recorder)
-            for s, h in previous.items():
-                signal.signal(s, h)
+            self.signals.__exit__()
             for stream in (recorder, signals_csv, timing_csv):
                 try:
                     stream.close()
@@ -177,7 +163,9 @@ class HostRuntime:
             release(grants)
         if self.record_error and not error:
             error = f"recording failed: {self.record_error}"
-        return RunResult(host, counts, sched, grants, response, error)
+        # a recording that failed holds less than was written to it: no size to vouch for
+        trace = None if recorder.failed else trace_record(recorder.stream)
+        return RunResult(host, counts, sched, grants, response, error, trace)
 
     # -----------------------------------------------------------------------------------------
     def _drain(self, budget: int = MAX_DRAIN) -> list:
@@ -227,7 +215,7 @@ class HostRuntime:
         """Never leave a torque command standing: the host's last tick, stepped with LEAVE
         (a disabled command, ESTOP if failed), and the same frames without it if it raises."""
         try:
-            frames = self.host.step(n, (), (*self._take_inputs(), tick_inputs.LEAVE)).frames
+            frames = self.host.step(n, (), (*self.signals.take(), tick_inputs.LEAVE)).frames
         except Exception:  # the host itself broke (an aborted run's exception goes on)
             drivers = self.host.drivers
             frames = [drivers.command(n, 0.0, 0.0, False, False, False), drivers.estop("SHUTDOWN")]

@@ -2,7 +2,7 @@
 
 It also says whether a trace and a manifest are files of one run. A run records in its manifest,
 once the frames file is closed, what it wrote (``"trace": {"file", "frames", "bytes"}``, or
-``null`` for a run that wrote none), and ``"complete": false`` until the run has ended. The run's
+``null`` for a run that wrote none), and ``"completed": false`` until the run has ended. The run's
 own file beside its manifest must have the recorded size; a trace in the host's order (the run's
 own file, or a conversion of it) must hold the recorded number of frames. A manifest without
 these keys (an older run) is taken at its word.
@@ -80,8 +80,8 @@ def _check_events(events: list, path: Path) -> None:
 
 
 def _check_trace_record(data: dict, path: Path) -> None:
-    if not isinstance(data.get("complete", True), bool):
-        raise ConfigError(path, "complete", f"expected true or false, got {data['complete']!r}")
+    if not isinstance(data.get("completed", True), bool):
+        raise ConfigError(path, "completed", f"expected true or false, got {data['completed']!r}")
     rec = data.get("trace")
     if rec is None:
         return
@@ -114,7 +114,7 @@ class RunInfo:
         """Why ``trace`` (``size`` bytes) and this manifest are not one run's files, before
         reading it ("" when nothing says so; see the module docstring)."""
         name = self.where.name
-        if self.manifest.get("complete") is False:
+        if self.manifest.get("completed") is False:
             return f"{name} was never completed: its run did not end (crashed, or still running)"
         if "trace" not in self.manifest or not self._beside(trace):
             return ""

@@ -99,7 +99,7 @@ def test_export_onto_the_trace_itself(fails, run):
     (lambda m: m.update(events=[["x", "stop requested: operator"]]), ("events", "[tick, text]")),
     (lambda m: m["sources"]["ship"].update(text="hull: {mass: many}\n"), ("sources.ship",)),
     (lambda m: m.update(trace={"file": "frames.blf", "frames": "many"}), ("trace", "frames")),
-    (lambda m: m.update(complete="yes"), ("complete", "yes")),
+    (lambda m: m.update(completed="yes"), ("completed", "yes")),
 ], ids=["options list", "options text", "estimator kalman", "negative duration",
         "mechanical text", "versions list", "events mapping", "stop tick text",
         "ship profile text", "trace record", "complete text"])

@@ -241,7 +241,7 @@ def test_frames_of_another_run_beside_the_manifest(run, tmp_path, capsys):
 
 def test_a_manifest_never_completed(run, capsys):
     m = json.loads((run / "manifest.json").read_text())
-    m["complete"] = False                              # what a run that crashed leaves
+    m["completed"] = False                             # what a run that crashed leaves
     (run / "manifest.json").write_text(json.dumps(m))
     assert_incomplete(capsys, run / "frames.blf", "never completed")
     code, out = check_cli(capsys, run / "frames.blf", "--allow-partial")

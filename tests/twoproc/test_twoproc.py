@@ -26,13 +26,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import can
+import cantools
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 NETNS = ROOT / "tools" / "netns"
 TWOPROC = ["-m", "hil.lab.twoproc"]
 RATE_HZ = 1000                         # profiles/host.yaml, the shipped rate
-TOLERANT = ["--link-timeout-ticks", "50", "--watchdog-ms", "200"]
+HOST_CMD, DRIVE_FB, LOAD_FB = 0x080, 0x180, 0x190   # drivers/bench.dbc
+LINK_TIMEOUT_TICKS = 50
+TOLERANT = ["--link-timeout-ticks", str(LINK_TIMEOUT_TICKS), "--watchdog-ms", "200"]
 
 pytestmark = pytest.mark.slow
 
@@ -64,7 +68,7 @@ def twoproc(tmp_path: Path, *args: str) -> dict:
     out, figures = tmp_path / "twoproc", tmp_path / "twoproc.json"
     done = subprocess.run([str(NETNS), "run", "--", sys.executable, *TWOPROC, "--no-sil",
                            "--mechanical", "--out", str(out), "--json", str(figures), *args],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert figures.exists(), done.stdout + done.stderr
     r = json.loads(figures.read_text())
     r["stdout"], r["out"] = done.stdout, out
@@ -83,29 +87,65 @@ def bench_count(line: str, what: str) -> int:
     return int(re.search(rf"{what} (\d+)", line).group(1))
 
 
+def bench_answered(line: str) -> int:
+    """The commands the emulator says it answered (its final line)."""
+    return int(re.search(r"([\d,]+) commands answered", line).group(1).replace(",", ""))
+
+
+def answered_last(frames: Path) -> float:
+    """When the host sent the command that the last feedback it drained answers (its TickEcho,
+    the command's Tick modulo 256, resolved to the newest such command then sent)."""
+    db = cantools.database.load_file(str(ROOT / "drivers" / "bench.dbc"))
+    sent, n, last = {}, -1, None
+    for m in can.LogReader(str(frames)):
+        if not m.is_rx and m.arbitration_id == HOST_CMD:
+            n += 1
+            sent[n] = m.timestamp
+        elif m.is_rx and m.arbitration_id in (DRIVE_FB, LOAD_FB):
+            echo = db.decode_message(m.arbitration_id, bytes(m.data))["TickEcho"]
+            last = n - ((n - echo) % 256)
+    return sent[last]
+
+
 def starved(r: dict) -> bool:
-    """The VM took the CPUs away (more than 5 % of the deadlines missed under SCHED_FIFO): the
-    run measured the machine, not the programs. Seen here once in a CI run: 2,141 missed in
-    6,540 ticks, wake-up p99 3.7 ms, answers 11 ticks late."""
-    sched = r["summary"].get("scheduler", {})
-    return sched.get("missed_deadlines", 0) > 0.05 * max(1, r["summary"].get("ticks", 0))
+    """The VM took the CPUs away, and the run measured the machine, not the programs: more than
+    5 % of the deadlines missed under SCHED_FIFO (seen once in a CI run: 2,141 missed in 6,540
+    ticks, wake-up p99 3.7 ms, answers 11 ticks late), or an answer drained later than the link
+    timeout the run was given, for which the host rightly takes its controller for lost (seen
+    with both cores busy and other work on the machine: 69 ticks late, or never before the
+    host gave up)."""
+    s, log = r["summary"], r["log"]
+    if s.get("scheduler", {}).get("missed_deadlines", 0) > 0.05 * max(1, s.get("ticks", 0)):
+        return True
+    if log.get("max_delay_ticks", 0) > LINK_TIMEOUT_TICKS:
+        return True
+    # a controller lost, though the emulator was alive and answered every command the host
+    # sent: its answers came later than the timeout (none did in the end)
+    return "controller lost" in str(s.get("reason")) and r["bench_exit"] != -9 and \
+        bool(r["bench_line"]) and bench_answered(r["bench_line"]) == log.get("commands")
+
+
+def unstarved(tmp_path: Path, *args: str) -> dict:
+    """twoproc with a fresh pair when the machine, not the run, failed (3 attempts)."""
+    for attempt in range(3):
+        r = twoproc(tmp_path / f"try{attempt}", *args, *TOLERANT)
+        if not starved(r):
+            return r
+    pytest.fail(f"the machine starved all 3 attempts:\n{r['stdout']}")
 
 
 def test_a_short_run_at_1_khz_loses_no_frame_and_completes(netns, tmp_path):
     duration = 6.0
-    for attempt in range(3):        # a fresh pair when the machine, not the run, failed
-        r = twoproc(tmp_path / f"try{attempt}", "--duration", f"{duration:g}", *TOLERANT)
-        if not starved(r):
-            break
+    r = unstarved(tmp_path, "--duration", f"{duration:g}")
     s, log = r["summary"], r["log"]
-    assert not starved(r), f"the machine starved all 3 attempts:\n{r['stdout']}"
     assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and s["reason"] == "cycle complete", \
         r["stdout"]
     assert s["ticks"] >= duration * RATE_HZ
     # every tick's command in the log, in order, one more for the final disabled command
     assert log["commands"] == s["ticks"] + 1 and log["ticks_in_order"]
-    # no frame lost: every command the host could still drain an answer to was answered by
-    # both controllers; DRIVE_FB2 came with every 10th command
+    # no frame lost: every command reached the emulator, and every one up to the last the host
+    # drained an answer to was answered by both controllers; DRIVE_FB2 with every 10th command
+    assert bench_answered(r["bench_line"]) == log["commands"], r["bench_line"]
     assert log["lost"] == 0, r["stdout"]
     assert abs(log["drive_fb2"] - log["answerable"] / 10) <= 2
     # no bad frame on either side
@@ -116,8 +156,8 @@ def test_a_short_run_at_1_khz_loses_no_frame_and_completes(netns, tmp_path):
 
 def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_complete(
         netns, tmp_path):
-    timeout = 50                                     # TOLERANT's link timeout, ticks
-    r = twoproc(tmp_path, "--duration", "8", "--kill-bench-after", "3", *TOLERANT)
+    timeout = LINK_TIMEOUT_TICKS
+    r = unstarved(tmp_path, "--duration", "8", "--kill-bench-after", "3")
     s, log = r["summary"], r["log"]
     assert r["bench_exit"] == -9                      # SIGKILL: it said nothing more
     # non-zero exit and one line saying why
@@ -125,9 +165,9 @@ def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_
     assert len(r["host_stderr"]) == 1 and re.match(
         r"hil: run ended FAULT: (drive|load) controller lost", r["host_stderr"][0]), r["host_stderr"]
     assert s["failed"] and s["final_mode"] == "FAULT"
-    # nothing came from the dead process: the last frame the host drained was on the wire
-    # before the kill (a few ms of datagrams in flight at most)
-    assert log["last_rx_time"] < r["event_time"] + 0.02 < log["estop_time"]
+    # nothing came from the dead process: the last answer the host drained answers a command
+    # sent before the kill (however late a busy machine delivered it), and the ESTOP came after
+    assert answered_last(r["out"] / "run" / "frames.blf") < r["event_time"] < log["estop_time"]
     # lost when the last good frame is older than the timeout: the first tick after the
     # last drain at which its age exceeds the timeout (one tick sooner for a controller that
     # answered once less before dying)
@@ -140,13 +180,15 @@ def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_
 
 
 def test_ctrl_c_on_the_host_stops_it_safe_and_the_emulator_zeroes_its_torque(netns, tmp_path):
-    r = twoproc(tmp_path, "--duration", "8", "--interrupt-host-after", "5", *TOLERANT)
+    r = unstarved(tmp_path, "--duration", "8", "--interrupt-host-after", "5")
     s, log = r["summary"], r["log"]
     # an operator's stop is not a failure: SAFE, exit 0, said on stdout
-    assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and not s["failed"], r["stdout"]
+    assert r["host_exit"] == 0 and s["final_mode"] == "SAFE" and not s["failed"], \
+        f"{s['final_mode']}: {s['reason']}\n{r['stdout']}"
     assert s["reason"] == "SIGINT" and r["host_final"] == "hil run: ended SAFE: SIGINT"
     assert s["ticks"] < 8 * RATE_HZ
     assert log["commands"] == s["ticks"] + 1 and log["ticks_in_order"] and log["lost"] == 0
+    assert bench_answered(r["bench_line"]) == log["commands"], r["bench_line"]
     # the emulator's last answers, to the host's disabled commands: drive not running, no
     # torque from either machine
     assert log["last_drive_state"] == "READY"
