@@ -174,35 +174,36 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     frames = with_progress(src, progress) if progress is not None else iter(src)
     t0 = time.perf_counter()
     step, compared, ticks = host.step, 0, 0
+    groups = group_ticks(frames, wire, order, res.groups)
+    last = False
     try:
-        for g in group_ticks(frames, wire, order, res.groups):
-            k = g.k
-            out = step(k, g.drained, inputs.get(k, ()) if inputs else ()).frames
-            ticks += 1
-            sent = g.sent
-            if not sent:
-                continue
-            if len(out) == 1 == len(sent):      # the usual tick: one command
-                a, b = out[0], sent[0]
-                if a.arbitration_id == b.arbitration_id and a.data == b.data:
-                    compared += 1
+        try:
+            for g in groups:
+                k = g.k
+                out = step(k, g.drained, inputs.get(k, ()) if inputs else ()).frames
+                ticks += 1
+                sent = g.sent
+                if not sent:
                     continue
-            elif len(out) == len(sent) and all(
-                    a.arbitration_id == b.arbitration_id and a.data == b.data
-                    for a, b in zip(out, sent)):
-                compared += len(sent)
-                continue
-            why = _inputs_differ(g, out, wire)
-            if why:       # the replayed host drained other frames than the run's host counted
-                raise Undecided(k, why)
-            res.first = _difference(g, out, wire)
-            res.identical = False
-            break
-        if not res.identical:       # read on: a difference found in a trace not whole is no verdict
-            for _ in frames:
-                pass
-    except Undecided as exc:
-        res.identical, res.undecided = False, exc
+                if len(out) == len(sent) and all(
+                        a.arbitration_id == b.arbitration_id and a.data == b.data
+                        for a, b in zip(out, sent)):
+                    compared += len(sent)
+                    continue
+                why = _inputs_differ(g, out, wire)
+                if why:   # the replayed host drained other frames than the run's host counted
+                    raise Undecided(k, why)
+                res.first = _difference(g, out, wire)
+                res.identical = False
+                # a difference at the last tick of a cut trace may be the cut itself
+                last = next(groups, None) is None
+                break
+        except Undecided as exc:
+            res.identical, res.undecided = False, exc
+        # read on: frames missing before a difference or an undecided tick make the trace
+        # incomplete, which is the verdict then, not a model change
+        for _ in frames:
+            pass
     finally:
         src.close()
         res.wall_s = time.perf_counter() - t0
@@ -211,6 +212,8 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     if not res.incomplete:
         res.incomplete = src.counts.incomplete or \
             (info.count_disagreement(src.counts.frames) if own_order else "")
+    if last and res.incomplete:          # the cut tick is not compared: the part before it is
+        res.identical, res.first = True, None
     if own_order:
         res.total = res.total or info.recorded_frames
     res.trace_s = ticks * info.dt

@@ -45,7 +45,9 @@ def cycle(tmp_path: Path, *points: str) -> str:
 
 
 def sil(tmp_path: Path, *argv) -> list:
-    return ["sil", "--mechanical", "--no-figures", "--out", tmp_path / "run", *argv]
+    """A sil run into a new folder below ``tmp_path`` (a run folder holds one run)."""
+    n = sum(1 for p in tmp_path.iterdir() if p.name.startswith("run")) if tmp_path.exists() else 0
+    return ["sil", "--mechanical", "--no-figures", "--out", tmp_path / f"run{n}", *argv]
 
 
 # --- the command line: (argv, words of the line) --------------------------------------------

@@ -221,11 +221,14 @@ def short_sil(tmp_path, *args) -> int:
 
 
 def test_a_manifest_of_a_run_without_frames_beside_older_frames(run, tmp_path, capsys):
-    # a second run into the same folder without --trace: new manifest, the old run's frames
-    code = short_sil(tmp_path, "--out", run)
+    # a run without --trace whose folder got an older run's frames (a run folder now refuses a
+    # second run, so the files are put together by hand, as a copy would)
+    new = tmp_path / "new"
+    code = short_sil(tmp_path, "--out", new)
     assert code == 0
     capsys.readouterr()
-    assert_incomplete(capsys, run / "frames.blf", "manifest.json", "wrote no frames")
+    shutil.copy(run / "frames.blf", new / "frames.blf")
+    assert_incomplete(capsys, new / "frames.blf", "manifest.json", "wrote no frames")
 
 
 def test_frames_of_another_run_beside_the_manifest(run, tmp_path, capsys):

@@ -169,9 +169,9 @@ def test_a_backlog_drained_before_tick_0_is_tick_0s_input(late_run, tmp_path):
     assert res.groups.not_received == 1
 
 
-def _undecided(capsys, path: Path, manifest: Path, tick: int) -> str:
+def _undecided(capsys, path: Path, manifest: Path, tick: int, *options: str) -> str:
     """``hil replay check`` exits 4 naming ``tick``; returns its cause line."""
-    assert main(["replay", "check", str(path), "--manifest", str(manifest)]) == 4
+    assert main(["replay", "check", str(path), "--manifest", str(manifest), *options]) == 4
     out = capsys.readouterr().out
     assert f"cannot decide tick {tick} " in out, out
     cause = next(line for line in out.splitlines() if "cause:" in line)
@@ -233,7 +233,7 @@ def test_frames_in_another_order_cannot_decide_their_tick(late_run, tmp_path, ca
     assert "LastDigest" in cause and "reordered" in cause    # found by the receipt's digest
 
 
-def test_the_hosts_own_recording_with_a_frame_removed_is_undecided_not_a_model_change(
+def test_the_hosts_own_recording_with_a_frame_removed_is_incomplete_not_a_model_change(
         late_run, tmp_path, capsys):
     msgs = frames(late_run / "frames.blf")
     ticks = host_ticks(late_run / "frames.blf")
@@ -244,7 +244,11 @@ def test_the_hosts_own_recording_with_a_frame_removed_is_undecided_not_a_model_c
             if not (m.is_rx and m.timestamp == lost.timestamp and m.data == lost.data):
                 log.on_message_received(m)
     assert len(frames(path)) == len(msgs) - 1
-    cause = _undecided(capsys, path, late_run / "manifest.json", 1000)
+    # one frame fewer than the run wrote: the trace is not the whole run (exit 3) ...
+    assert main(["replay", "check", str(path), "--manifest", str(late_run / "manifest.json")]) == 3
+    assert "frames its run wrote" in capsys.readouterr().out
+    # ... and the part there cannot decide the tick that lost it
+    cause = _undecided(capsys, path, late_run / "manifest.json", 1000, "--allow-partial")
     assert "not those the host counted" in cause
 
 
