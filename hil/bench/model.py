@@ -21,11 +21,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from hil.bench import kernel
 from hil.bench.profile import BenchParams
 from hil.bench.shaft import Shaft
 from hil.machines.dc_machine import DCLoadModel, LoadMode, LoadState
 from hil.machines.drive import DriveModel, DriveMode, DriveState
 from hil.machines.pmsm import PMSMParams
+
+_DRIVE_MODES = tuple(DriveMode)
+_LOAD_MODES = tuple(LoadMode)
 
 __all__ = ["BenchCommand", "BenchState", "DriveFeedback", "LoadFeedback", "BenchFeedback",
            "BenchModel"]
@@ -84,7 +90,10 @@ class BenchFeedback:
 class BenchModel:
     """Drive + DC load + shaft, compiled for the host tick ``dt_tick`` (s)."""
 
-    def __init__(self, params: BenchParams, dt_tick: float):
+    def __init__(self, params: BenchParams, dt_tick: float, compiled: bool | None = None):
+        """``compiled``: run the electrical tick in :mod:`hil.bench.kernel` (default: where
+        numba is installed and ``HIL_BENCH_KERNEL`` is not ``reference``); False runs the
+        readable reference below, True requires the kernel."""
         if not (dt_tick > 0 and math.isfinite(dt_tick)):
             raise ValueError(f"dt_tick must be a positive time in s, got {dt_tick!r}")
         self.params, self.dt = params, dt_tick
@@ -96,6 +105,14 @@ class BenchModel:
         self.load = DCLoadModel(params.dc_machine, self.h, self.substeps)
         self.shaft = Shaft(self.jb, self.fb, self.h)
         self.tick_shaft = Shaft(self.jb, self.fb, dt_tick)
+        if compiled is None:
+            compiled = kernel.wanted()
+        elif compiled and not kernel.available():
+            raise RuntimeError("the compiled bench kernel needs numba (pip install 'enps-hil[fast]')")
+        self.compiled = bool(compiled) and params.electrical
+        if self.compiled:
+            self._prm = kernel.params(self)
+            self._tables = kernel.tables(self.drive)
 
     @property
     def sub_rate_hz(self) -> float:
@@ -111,6 +128,8 @@ class BenchModel:
         mask = int(open_phase_mask) & 31
         if not self.params.electrical:
             return self._step_mechanical(s, cmd, mask)
+        if self.compiled:
+            return self._step_compiled(s, cmd, mask)
         alpha = (s.torque - s.load_torque - self.fb * s.omega) / self.jb
         w_mid = s.omega + 0.5 * alpha * self.dt
         dx, dt_out = self.drive.tick(s.drive, cmd.speed_ref, cmd.drive_enable, cmd.ftc_enable,
@@ -126,6 +145,25 @@ class BenchModel:
         state = BenchState(k=s.k + 1, omega=omega, theta=theta, torque=t_prev,
                            load_torque=l_prev, drive=dx, load=lx)
         return state, self._feedback(state, mask, dt_out.iq_main, dt_out.iq_sec)
+
+    def _step_compiled(self, s: BenchState, cmd: BenchCommand, mask: int):
+        """The same tick as :meth:`step` through the compiled kernel (state as one vector)."""
+        d, lo = s.drive, s.load
+        x = np.array((s.omega, s.theta, s.torque, s.load_torque, *d.i, d.speed_int, *d.dq_int,
+                      *d.nat_int, d.t_ref, d.torque, d.temp, d.mode, d.energy_in, lo.ia,
+                      lo.integral, lo.va, lo.mode, lo.energy_returned, 0.0, 0.0))
+        tq = math.nan if cmd.torque_ref is None else cmd.torque_ref
+        kernel.bench_tick(x, self._prm, cmd.speed_ref, cmd.tl_ref, cmd.drive_enable,
+                          cmd.load_enable, cmd.ftc_enable, tq, mask, *self._tables)
+        v = x.tolist()
+        dx = DriveState(i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
+                        nat_int=tuple(v[14:19]), t_ref=v[19], torque=v[20], temp=v[21],
+                        mode=_DRIVE_MODES[int(v[22])], energy_in=v[23])
+        lx = LoadState(ia=v[24], integral=v[25], va=v[26], mode=_LOAD_MODES[int(v[27])],
+                       energy_returned=v[28])
+        state = BenchState(k=s.k + 1, omega=v[0], theta=v[1], torque=v[2], load_torque=v[3],
+                           drive=dx, load=lx)
+        return state, self._feedback(state, mask, v[29], v[30])
 
     def _step_mechanical(self, s: BenchState, cmd: BenchCommand, mask: int):
         d = self.drive

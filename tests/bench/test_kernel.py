@@ -1,0 +1,114 @@
+"""The compiled bench kernel against the readable reference model, in every mode.
+
+Each scenario runs 10 s of 1 ms ticks through both paths (the same BenchModel parameters, one
+``compiled=True``, one ``compiled=False``) and compares the whole state at the end, quantity by
+quantity, within 1e-9 relative to that quantity's own size in the run (the largest magnitude it
+took in the reference run, so a current crossing zero is not asked for an impossible digit).
+"""
+
+import dataclasses
+import math
+
+import pytest
+
+from hil.bench import kernel
+from hil.bench.model import BenchCommand, BenchModel
+from hil.bench.profile import load_bench
+
+P = load_bench()
+W = P.pmsm.omega_rated
+DT = 1e-3
+needs_numba = pytest.mark.skipif(not kernel.available(), reason="numba not installed")
+
+
+def _flat(s):
+    """The state as named floats (tuples flattened, modes as numbers)."""
+    d, lo = s.drive, s.load
+    out = {"omega": s.omega, "theta": s.theta, "torque": s.torque, "load_torque": s.load_torque}
+    for name in ("speed_int", "t_ref", "torque", "temp", "mode", "energy_in"):
+        out["drive." + name] = float(getattr(d, name))
+    for name in ("i", "dq_int", "nat_int"):
+        for k, v in enumerate(getattr(d, name)):
+            out[f"drive.{name}[{k}]"] = v
+    for name in ("ia", "integral", "va", "mode", "energy_returned"):
+        out["load." + name] = float(getattr(lo, name))
+    return out
+
+
+def _schedule(kind):
+    """(command, open-phase mask) for tick k of a 10 s scenario."""
+    run = BenchCommand(speed_ref=W, tl_ref=P.pmsm.torque_rated, drive_enable=True,
+                       load_enable=True)
+    derated = BenchCommand(speed_ref=0.8 * W, tl_ref=1.4, drive_enable=True, load_enable=True)
+    ftc = dataclasses.replace(derated, ftc_enable=True)
+    if kind == "healthy":
+        return lambda k: (run, 0)
+    if kind == "one open":                       # phase a opens at 2 s, no reconfiguration
+        return lambda k: (derated, 1 if k >= 2000 else 0)
+    if kind == "one open, reconfigured":         # opens at 2 s, reconfigured at 4 s
+        return lambda k: (ftc if k >= 4000 else derated, 1 if k >= 2000 else 0)
+    if kind == "two open, reconfigured":         # phases a and c at 2 s, reconfigured at 3 s
+        return lambda k: (ftc if k >= 3000 else derated, 5 if k >= 2000 else 0)
+    if kind == "torque mode, off and on":        # torque reference, gates off from 5 s to 6 s
+        tq = dataclasses.replace(derated, torque_ref=2.0, tl_ref=1.0)
+        off = dataclasses.replace(tq, drive_enable=False, load_enable=False)
+        return lambda k: (off if 5000 <= k < 6000 else tq, 0)
+    raise KeyError(kind)
+
+
+def _run(model, schedule, ticks):
+    s = model.reset()
+    peak = {}
+    for k in range(ticks):
+        cmd, mask = schedule(k)
+        s, fb = model.step(s, cmd, mask)
+        for name, v in _flat(s).items():
+            peak[name] = max(peak.get(name, 0.0), abs(v))
+    return s, fb, peak
+
+
+def _assert_equal_states(params, kind, ticks=10_000):
+    ref, ref_fb, peak = _run(BenchModel(params, DT, compiled=False), _schedule(kind), ticks)
+    fast, fast_fb, _ = _run(BenchModel(params, DT, compiled=True), _schedule(kind), ticks)
+    a, b = _flat(ref), _flat(fast)
+    bad = {n: (a[n], b[n]) for n in a
+           if not math.isclose(a[n], b[n], rel_tol=1e-9, abs_tol=1e-9 * peak[n])}
+    assert not bad, f"{kind}: compiled kernel differs from the reference in {bad}"
+    assert fast.k == ref.k == ticks
+    assert fast_fb.drive.state is ref_fb.drive.state
+    assert math.isclose(fast_fb.drive.iq_main, ref_fb.drive.iq_main, rel_tol=1e-9,
+                        abs_tol=1e-9 * P.drive.i_max)
+
+
+@needs_numba
+@pytest.mark.parametrize("kind", ["healthy", "one open", "one open, reconfigured",
+                                  "two open, reconfigured", "torque mode, off and on"])
+def test_compiled_kernel_equals_the_reference_averaged_vsi(kind):
+    _assert_equal_states(P, kind)
+
+
+@needs_numba
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["one open, reconfigured", "two open, reconfigured"])
+def test_compiled_kernel_equals_the_reference_switching_vsi(kind):
+    switching = dataclasses.replace(P, drive=dataclasses.replace(P.drive, vsi="switching"))
+    _assert_equal_states(switching, kind)
+
+
+def test_reference_path_is_selected_without_numba(monkeypatch):
+    monkeypatch.setattr(kernel, "njit", None)
+    assert not BenchModel(P, DT).compiled
+    with pytest.raises(RuntimeError, match="numba"):
+        BenchModel(P, DT, compiled=True)
+
+
+@needs_numba
+def test_environment_forces_the_reference_path(monkeypatch):
+    assert BenchModel(P, DT).compiled
+    monkeypatch.setenv("HIL_BENCH_KERNEL", "reference")
+    forced = BenchModel(P, DT)
+    assert not forced.compiled
+    # the forced path is the reference itself: bit-identical to compiled=False
+    ref = BenchModel(P, DT, compiled=False)
+    sched = _schedule("one open, reconfigured")
+    assert _run(forced, sched, 4100)[0] == _run(ref, sched, 4100)[0]
