@@ -9,7 +9,12 @@ Per tick: the drive's speed loop runs once, then the electrical parts run ``subs
 from the torques at the tick start; the shaft then integrates the substep torques exactly
 (trapezoidal pairs of the end-of-substep samples, held over each substep). With
 ``params.electrical = False`` the torque loops are ideal (T = Tref, TL = TL_ref within the limits)
-and only the shaft is integrated, for fast runs.
+and only the shaft is integrated, for fast runs; open phases keep their effect there: the torque
+limit after reconfiguration is the electrical drive's (eq. 32 at the current limit, ripple-free),
+and before it the torque ripples as fitted to the electrical drive (:mod:`hil.machines.degraded`).
+
+The electrical tick runs compiled (:mod:`hil.bench.kernel`, numba) where numba is installed; the
+code below stays the readable reference and the fallback, held equal to it by tests/bench.
 
 Faults are a separate input (``open_phase_mask``, bit 0 = phase a) so a scenario can inject them;
 the drive reports the mask it sees (ideal detection) and whether it has reconfigured
@@ -27,6 +32,7 @@ from hil.bench import kernel
 from hil.bench.profile import BenchParams
 from hil.bench.shaft import Shaft
 from hil.machines.dc_machine import DCLoadModel, LoadMode, LoadState
+from hil.machines.degraded import RippleTable, fit_ripple
 from hil.machines.drive import DriveModel, DriveMode, DriveState
 from hil.machines.pmsm import PMSMParams
 
@@ -110,9 +116,11 @@ class BenchModel:
         elif compiled and not kernel.available():
             raise RuntimeError("the compiled bench kernel needs numba (pip install 'enps-hil[fast]')")
         self.compiled = bool(compiled) and params.electrical
-        if self.compiled:
+        if compiled:
             self._prm = kernel.params(self)
             self._tables = kernel.tables(self.drive)
+        self._use_kernel = bool(compiled)
+        self._ripple: dict[int, RippleTable] = {}    # mechanical mode: fitted per open mask
 
     @property
     def sub_rate_hz(self) -> float:
@@ -175,19 +183,67 @@ class BenchModel:
                                                   cmd.torque_ref)
         dc = self.params.dc_machine
         tl = max(-dc.torque_max, min(dc.torque_max, cmd.tl_ref)) if cmd.load_enable else 0.0
-        omega, theta = self.tick_shaft.step(s.omega, s.theta, t_ref - tl)
+        torque = t_mean = t_ref
+        if mode is DriveMode.DEGRADED:            # healthy loops, phase(s) open: the ripple
+            c = self.ripple_table(mask).at(s.omega)
+            p = self.params.pmsm.pole_pairs
+            t_mean = t_ref * RippleTable.mean(c, p * s.theta, p * (s.theta + s.omega * self.dt))
+        omega, theta = self.tick_shaft.step(s.omega, s.theta, t_mean - tl)
+        if mode is DriveMode.DEGRADED:
+            torque = t_ref * RippleTable.shape(c, p * theta)
         iqm, iqs = d.ideal_iq(t_ref)
         pcu = self.params.pmsm.rs * (iqm * iqm + iqs * iqs)       # healthy-current estimate
-        dx = DriveState(speed_int=speed_int, t_ref=t_ref, torque=t_ref,
+        dx = DriveState(speed_int=speed_int, t_ref=t_ref, torque=torque,
                         temp=d.thermal_step(s.drive.temp, pcu), mode=mode,
                         energy_in=s.drive.energy_in)
         ia = -tl / dc.kphi
         va = dc.kphi * 0.5 * (s.omega + omega) + dc.ra * ia
         lx = LoadState(ia=ia, va=va, mode=LoadMode.RUN if cmd.load_enable else LoadMode.OFF,
                        energy_returned=s.load.energy_returned - va * ia * self.dt)
-        state = BenchState(k=s.k + 1, omega=omega, theta=theta, torque=t_ref, load_torque=tl,
+        state = BenchState(k=s.k + 1, omega=omega, theta=theta, torque=torque, load_torque=tl,
                            drive=dx, load=lx)
         return state, self._feedback(state, mask, iqm, iqs)
+
+    def ripple_table(self, mask: int) -> RippleTable:
+        """T/Tref of the healthy strategy with ``mask`` open, fitted to the electrical drive
+        at its first use (:mod:`hil.machines.degraded`)."""
+        table = self._ripple.get(mask)
+        if table is None:
+            t_cal = 0.1 * self.drive.t_lim_healthy      # small: no PI or VSI limit is reached
+            table = self._ripple[mask] = fit_ripple(
+                lambda w: self._degraded_samples(mask, w, t_cal), t_cal,
+                self.params.pmsm.omega_rated)
+        return table
+
+    def _degraded_samples(self, mask: int, w: float, t_ref: float):
+        """(θ electrical, torque) at every substep end of the electrical drive in torque mode,
+        healthy loops, ``mask`` open, at the constant speed ``w``: 20 ms to settle, then at
+        least one electrical period."""
+        d = self.drive
+        p, h, n = self.params.pmsm.pole_pairs, d.h, d.n
+        dt = h * n
+        settle = math.ceil(0.02 / dt)
+        ticks = settle + max(10, math.ceil(2 * math.pi / (p * w) / dt))
+        thetas, torques = [], []
+        if self._use_kernel:
+            x = np.zeros(kernel.state_size)
+            x[kernel.S_TEMP] = self.params.thermal.t_ambient
+            out = np.empty(n)
+        else:
+            xs = d.reset()
+        for k in range(ticks):
+            theta0 = w * k * dt
+            if self._use_kernel:
+                kernel.drive_tick(x, self._prm, 0.0, True, False, mask, w, 0.0, theta0, t_ref,
+                                  *self._tables, out)
+                tq = out.tolist()
+            else:
+                xs, o = d.tick(xs, 0.0, True, False, mask, w, 0.0, theta0, torque_ref=t_ref)
+                tq = o.torque
+            if k >= settle:
+                thetas += [p * (theta0 + w * h * (j + 1)) for j in range(n)]
+                torques += tq
+        return np.array(thetas), np.array(torques)
 
     def _feedback(self, s: BenchState, mask: int, iqm: float, iqs: float) -> BenchFeedback:
         dx, lx = s.drive, s.load
