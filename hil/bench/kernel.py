@@ -46,7 +46,9 @@ S_NAT_INT = 14                                     # 5 natural-frame integrators
 S_TREF, S_DTORQUE, S_TEMP, S_DMODE, S_EIN = 19, 20, 21, 22, 23
 S_IA, S_LINT, S_VA, S_LMODE, S_EOUT = 24, 25, 26, 27, 28
 S_IQM, S_IQS = 29, 30                              # outputs: q-currents at the tick end
-state_size = 31
+# the tick's command (inputs): BenchCommand fields, torque_ref NaN in speed mode, the mask
+C_SPEED, C_TL, C_DRIVE, C_LOAD, C_FTC, C_TORQUE, C_MASK = range(31, 38)
+state_size = 38
 
 # -- parameter vector -----------------------------------------------------------------------
 (P_H, P_N, P_DT, P_JB, P_FB, P_P, P_RS, P_UDC, P_PSI1, P_PSI3, P_LM, P_LS, P_PSI1S, P_PSI3S,
@@ -87,23 +89,31 @@ def params(model) -> np.ndarray:
     return v
 
 
-def tables(drive) -> tuple[np.ndarray, ...]:
-    """Per-mask plant tables of a DriveModel: (idx, q, ad, bd, laa, ad_micro, bd_micro)."""
-    idx = np.zeros((32, 5), dtype=np.int64)
-    q = np.zeros(32, dtype=np.int64)
-    ad, bd, laa = (np.zeros((32, 5, 5)) for _ in range(3))
-    adu, bdu = np.zeros((32, 5, 5)), np.zeros((32, 5, 5))
+def tables(drive) -> tuple[np.ndarray, np.ndarray]:
+    """Per-mask plant tables of a DriveModel (``DriveModel._plants`` and ``_micro``):
+
+    * ``itab[mask]``: the connected phases' indices (5 slots) then their count q;
+    * ``ftab[T_*, mask]``: Ad, Bd, L_AA (q × q, top-left of 5 × 5) and the switching model's
+      micro-step Ad, Bd.
+    """
+    itab = np.zeros((32, 6), dtype=np.int64)
+    ftab = np.zeros((5, 32, 5, 5))
     micro = getattr(drive, "_micro", None)
     for mask in range(32):
         con, a, b, l = drive._plants[mask]
         n = len(con)
-        q[mask] = n
-        idx[mask, :n] = con
+        itab[mask, :n] = con
+        itab[mask, 5] = n
         if n >= 2:
-            ad[mask, :n, :n], bd[mask, :n, :n], laa[mask, :n, :n] = a, b, l
+            ftab[T_AD, mask, :n, :n], ftab[T_BD, mask, :n, :n] = a, b
+            ftab[T_LAA, mask, :n, :n] = l
             if micro is not None:
-                adu[mask, :n, :n], bdu[mask, :n, :n] = micro[mask][1], micro[mask][2]
-    return idx, q, ad, bd, laa, adu, bdu
+                ftab[T_ADU, mask, :n, :n] = micro[mask][1]
+                ftab[T_BDU, mask, :n, :n] = micro[mask][2]
+    return itab, ftab
+
+
+T_AD, T_BD, T_LAA, T_ADU, T_BDU = range(5)
 
 
 def _pi_step(kp, ki, limit, integral, error, dt, ff):
@@ -402,7 +412,7 @@ def _matvec2(a, b, x, u, q, out):
 
 
 def _drive_tick(x, prm, speed_ref, enable, ftc_enable, mask, omega0, alpha, theta0, torque_ref,
-                idx, qs, ad, bd, laa, adu, bdu, torques):
+                itab, ftab, torques):
     """``DriveModel.tick`` on the state vector; ``torque_ref`` NaN = speed mode."""
     n = int(prm[P_N])
     if not enable:
@@ -443,8 +453,9 @@ def _drive_tick(x, prm, speed_ref, enable, ftc_enable, mask, omega0, alpha, thet
         if not done:
             done, pcu, e_in = _drive_healthy(x, prm, t_ref, w, theta0, False, torques)
     if not done:
-        pcu, e_in = _drive_substeps(x, prm, mask, ftc, t_ref, w, theta0, idx[mask], qs[mask],
-                                    ad[mask], bd[mask], laa[mask], adu[mask], bdu[mask],
+        pcu, e_in = _drive_substeps(x, prm, mask, ftc, t_ref, w, theta0, itab[mask],
+                                    itab[mask, 5], ftab[T_AD, mask], ftab[T_BD, mask],
+                                    ftab[T_LAA, mask], ftab[T_ADU, mask], ftab[T_BDU, mask],
                                     torques)
     # _iq: q-currents in the two Park frames at the tick end
     sq = math.sqrt(2.0 / 5.0)
@@ -490,17 +501,18 @@ def _load_tick(x, prm, tl_ref, enable, omega, tl):
     x[S_EOUT] = x[S_EOUT] - energy * h
 
 
-def _bench_tick(x, prm, speed_ref, tl_ref, drive_enable, load_enable, ftc_enable, torque_ref,
-                mask, idx, qs, ad, bd, laa, adu, bdu):
-    """``BenchModel.step`` (electrical) on the state vector ``x``, in place."""
+def _bench_tick(x, prm, itab, ftab):
+    """``BenchModel.step`` (electrical) on the state vector ``x`` (its command slots ``C_*``
+    filled), in place."""
     n = int(prm[P_N])
+    mask = int(x[C_MASK])
     omega0, theta0 = x[S_OMEGA], x[S_THETA]
     alpha = (x[S_TORQUE] - x[S_TL] - prm[P_FB] * omega0) / prm[P_JB]
     w_mid = omega0 + 0.5 * alpha * prm[P_DTICK]
     torques, tl = np.empty(n), np.empty(n)
-    _drive_tick(x, prm, speed_ref, drive_enable, ftc_enable, mask, omega0, alpha, theta0,
-                torque_ref, idx, qs, ad, bd, laa, adu, bdu, torques)
-    _load_tick(x, prm, tl_ref, load_enable, w_mid, tl)
+    _drive_tick(x, prm, x[C_SPEED], x[C_DRIVE] != 0.0, x[C_FTC] != 0.0, mask, omega0, alpha,
+                theta0, x[C_TORQUE], itab, ftab, torques)
+    _load_tick(x, prm, x[C_TL], x[C_LOAD] != 0.0, w_mid, tl)
     t_prev, l_prev = x[S_TORQUE], x[S_TL]
     a, b, c, d = prm[P_SH_A], prm[P_SH_B], prm[P_SH_C], prm[P_SH_D]
     omega, theta = omega0, theta0

@@ -120,6 +120,7 @@ class BenchModel:
             self._prm = kernel.params(self)
             self._tables = kernel.tables(self.drive)
         self._use_kernel = bool(compiled)
+        self._last: tuple = (None, None)             # (state, its kernel vector): no repacking
         self._ripple: dict[int, RippleTable] = {}    # mechanical mode: fitted per open mask
 
     @property
@@ -156,13 +157,18 @@ class BenchModel:
 
     def _step_compiled(self, s: BenchState, cmd: BenchCommand, mask: int):
         """The same tick as :meth:`step` through the compiled kernel (state as one vector)."""
-        d, lo = s.drive, s.load
-        x = np.array((s.omega, s.theta, s.torque, s.load_torque, *d.i, d.speed_int, *d.dq_int,
-                      *d.nat_int, d.t_ref, d.torque, d.temp, d.mode, d.energy_in, lo.ia,
-                      lo.integral, lo.va, lo.mode, lo.energy_returned, 0.0, 0.0))
-        tq = math.nan if cmd.torque_ref is None else cmd.torque_ref
-        kernel.bench_tick(x, self._prm, cmd.speed_ref, cmd.tl_ref, cmd.drive_enable,
-                          cmd.load_enable, cmd.ftc_enable, tq, mask, *self._tables)
+        if s is self._last[0]:                  # the state the last tick returned: its vector
+            x = self._last[1].copy()
+        else:
+            d, lo = s.drive, s.load
+            x = np.array((s.omega, s.theta, s.torque, s.load_torque, *d.i, d.speed_int,
+                          *d.dq_int, *d.nat_int, d.t_ref, d.torque, d.temp, d.mode, d.energy_in,
+                          lo.ia, lo.integral, lo.va, lo.mode, lo.energy_returned, 0.0, 0.0,
+                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        x[kernel.C_SPEED:] = (cmd.speed_ref, cmd.tl_ref, cmd.drive_enable, cmd.load_enable,
+                              cmd.ftc_enable,
+                              math.nan if cmd.torque_ref is None else cmd.torque_ref, mask)
+        kernel.bench_tick(x, self._prm, *self._tables)
         v = x.tolist()
         dx = DriveState(i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
                         nat_int=tuple(v[14:19]), t_ref=v[19], torque=v[20], temp=v[21],
@@ -171,6 +177,7 @@ class BenchModel:
                        energy_returned=v[28])
         state = BenchState(k=s.k + 1, omega=v[0], theta=v[1], torque=v[2], load_torque=v[3],
                            drive=dx, load=lx)
+        self._last = (state, x)
         return state, self._feedback(state, mask, v[29], v[30])
 
     def _step_mechanical(self, s: BenchState, cmd: BenchCommand, mask: int):

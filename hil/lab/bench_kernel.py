@@ -88,6 +88,41 @@ def time_model(params, cmd, mask, ticks, block=100):
     return {name: statistics.median(t) for name, t in times.items()}
 
 
+# -- open phases in the mechanical mode against the electrical mode ---------------------------
+def mechanical_vs_electrical(p):
+    """Steady state with phase(s) open, healthy loops (before reconfiguration) and reconfigured:
+    rows of (case, quantity, electrical, mechanical)."""
+    w = p.pmsm.omega_rated
+    elec = BenchModel(p, DT)
+    mech = BenchModel(dataclasses.replace(p, electrical=False), DT)
+    rows = []
+    for frac, tl, mask, ftc in ((0.5, 1.0, 1, False), (0.8, 1.4, 1, False), (0.3, 0.5, 1, False),
+                                (0.5, 1.0, 5, False), (0.5, 1.0, 1, True), (0.5, 1.0, 5, True)):
+        cmd = BenchCommand(speed_ref=frac * w, tl_ref=tl, drive_enable=True, load_enable=True,
+                           ftc_enable=ftc)
+        got = {}
+        for name, model in (("electrical", elec), ("mechanical", mech)):
+            s = model.reset()
+            for _ in range(2000):
+                s, _ = model.step(s, dataclasses.replace(cmd, ftc_enable=False))
+            torque, speed = [], []
+            for k in range(1000):
+                s, fb = model.step(s, cmd, mask)
+                if k >= 300:
+                    torque.append(fb.drive.torque)
+                    speed.append(fb.drive.speed)
+            got[name] = (statistics.fmean(torque), statistics.pstdev(torque),
+                         max(speed) - min(speed))
+        case = (f"{'+'.join('abcde'[k] for k in range(5) if mask >> k & 1)} open, "
+                f"{'reconfigured' if ftc else 'before reconfiguration'}, "
+                f"{frac * p.pmsm.n_rated_rpm:.0f} rpm, TL {tl:g} N·m")
+        for j, q in enumerate(("mean torque, N·m", "torque std, N·m", "speed ripple p-p, rad/s")):
+            rows.append((case, q, got["electrical"][j], got["mechanical"][j]))
+    t0 = time.perf_counter()
+    BenchModel(dataclasses.replace(p, electrical=False), DT).ripple_table(1)
+    return rows, time.perf_counter() - t0
+
+
 # -- first-call cost ---------------------------------------------------------------------------
 _FIRST_CALL = """
 import time
@@ -158,6 +193,7 @@ def time_sil(scenario, compiled, duration=None):
     to_host: list = []
     limit = int((host.duration + 30.0) / session.settings.dt)
     gc.collect()
+    cpu0 = time.process_time()
     wall0 = clock()
     for k in range(limit):
         t0 = clock()
@@ -181,7 +217,9 @@ def time_sil(scenario, compiled, duration=None):
         if host.done:
             break
     wall = clock() - wall0
-    return {"ticks": k + 1, "wall": wall, "rtf": (k + 1) * session.settings.dt / wall,
+    cpu = time.process_time() - cpu0
+    sim = (k + 1) * session.settings.dt
+    return {"ticks": k + 1, "wall": wall, "rtf": sim / wall, "rtf_cpu": sim / cpu,
             "per_state": per_state, "frames": frames}
 
 
@@ -264,9 +302,23 @@ def main(argv=None) -> int:
         say(f"| {name} | {r * 1e6:.1f} | {c * 1e6:.1f} | {r / c:.1f}× | {c / DT:.2%} |")
     say("\n(The mechanical mode does not use the kernel: both columns run the same code.)\n")
 
+    rows, fit_s = mechanical_vs_electrical(p)
+    say("### Open phases in the mechanical mode against the electrical mode (steady state, "
+        "700 ticks after 300 of settling)\n")
+    say("| case | quantity | electrical | mechanical | difference |")
+    say("| --- | --- | --- | --- | --- |")
+    for case, q, e, m in rows:
+        diff = f"{(m - e) / abs(e):+.1%}" if abs(e) > 1e-6 else f"{m - e:+.2g}"
+        say(f"| {case} | {q} | {e:.4g} | {m:.4g} | {diff} |")
+    say(f"\nFitting the ripple table of one open-phase mask (at its first use): {fit_s:.2f} s.\n")
+
     say("### Electrical `hil sil`, maneuver_120s: real-time factor and cost per tick\n")
-    say("| scenario | bench model path | ticks | wall, s | real time × | drive state | "
-        "ticks in it | real time × in it | host tick, µs | emulator node, µs | "
+    say("Real time × is simulated time over wall time, and over this process's CPU time (what "
+        "a core of its own would give on this machine); 'in it' is over the ticks spent in "
+        "that drive state, from the median cost of a tick there. Per-tick columns are medians."
+        "\n")
+    say("| scenario | bench model path | ticks | real time × (wall) | real time × (CPU) | "
+        "drive state | ticks in it | real time × in it | host tick, µs | emulator node, µs | "
         "bench model, µs | emulator + model, CPU at 1 kHz |")
     say("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     codec_rows = []
@@ -276,9 +328,9 @@ def main(argv=None) -> int:
             first = True
             for state, row in sorted(res["per_state"].items()):
                 med = {k: statistics.median(v) for k, v in row.items()}
-                rtf_state = len(row["total"]) * DT / sum(row["total"])
+                rtf_state = DT / med["total"]
                 head = (f"| {scenario} | {'compiled' if compiled else 'reference'} | "
-                        f"{res['ticks']:,} | {res['wall']:.1f} | {res['rtf']:.1f} |" if first
+                        f"{res['ticks']:,} | {res['rtf']:.1f} | {res['rtf_cpu']:.1f} |" if first
                         else "| | | | | |")
                 first = False
                 say(f"{head} {state} | {len(row['total']):,} | {rtf_state:.1f} | "

@@ -19,7 +19,7 @@ rotation (|ω| is used). The difference from the electrical mode is measured by
 from __future__ import annotations
 
 import bisect
-import math
+import cmath
 from dataclasses import dataclass
 from typing import Callable
 
@@ -51,19 +51,30 @@ class RippleTable:
 
     @staticmethod
     def shape(c: list[float], theta: float) -> float:
-        """T/Tref at electrical angle ``theta``."""
-        return c[0] + sum(c[2 * h - 1] * math.cos(h * theta) + c[2 * h] * math.sin(h * theta)
-                          for h in range(1, HARMONICS + 1))
+        """T/Tref at electrical angle ``theta``: a_h·cos hθ + b_h·sin hθ = Re((a_h − j·b_h)·zʰ)
+        with z = e^{jθ}."""
+        z = cmath.exp(1j * theta)
+        zh, out = 1.0, c[0]
+        for h in range(1, HARMONICS + 1):
+            zh *= z
+            out += (complex(c[2 * h - 1], -c[2 * h]) * zh).real
+        return out
 
     @staticmethod
     def mean(c: list[float], th0: float, th1: float) -> float:
-        """The mean of T/Tref over electrical angles th0 → th1 (the angle swept in a tick)."""
+        """The mean of T/Tref over electrical angles th0 → th1 (the angle swept in a tick):
+        per harmonic (a_h·Δsin hθ − b_h·Δcos hθ)/(h·Δθ) = Re((a_h − j·b_h)·Δzʰ/j)/(h·Δθ)."""
         d = th1 - th0
         if abs(d) < 1e-9:
             return RippleTable.shape(c, 0.5 * (th0 + th1))
-        return c[0] + sum((c[2 * h - 1] * (math.sin(h * th1) - math.sin(h * th0))
-                           - c[2 * h] * (math.cos(h * th1) - math.cos(h * th0))) / (h * d)
-                          for h in range(1, HARMONICS + 1))
+        z0, z1 = cmath.exp(1j * th0), cmath.exp(1j * th1)
+        p0 = p1 = 1.0
+        out = c[0]
+        for h in range(1, HARMONICS + 1):
+            p0 *= z0
+            p1 *= z1
+            out += (complex(c[2 * h - 1], -c[2 * h]) * (p1 - p0) * -1j).real / (h * d)
+        return out
 
 
 def fit_ripple(samples: Callable[[float], tuple[np.ndarray, np.ndarray]], t_cal: float,
