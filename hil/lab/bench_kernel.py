@@ -308,7 +308,8 @@ def main(argv=None) -> int:
     say("| case | quantity | electrical | mechanical | difference |")
     say("| --- | --- | --- | --- | --- |")
     for case, q, e, m in rows:
-        diff = f"{(m - e) / abs(e):+.1%}" if abs(e) > 1e-6 else f"{m - e:+.2g}"
+        # a reconfigured drive's ripple is ~1e-5 of its torque: no relative figure for zero
+        diff = f"{(m - e) / abs(e):+.1%}" if abs(e) > 1e-3 else f"both ≈ 0 ({m - e:+.1g})"
         say(f"| {case} | {q} | {e:.4g} | {m:.4g} | {diff} |")
     say(f"\nFitting the ripple table of one open-phase mask (at its first use): {fit_s:.2f} s.\n")
 

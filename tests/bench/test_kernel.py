@@ -75,6 +75,9 @@ def _assert_equal_states(params, kind, ticks=10_000):
            if not math.isclose(a[n], b[n], rel_tol=1e-9, abs_tol=1e-9 * peak[n])}
     assert not bad, f"{kind}: compiled kernel differs from the reference in {bad}"
     assert fast.k == ref.k == ticks
+    # the compiled path builds its dataclasses without __init__: every field is there
+    for obj in (fast, fast.drive, fast.load, fast_fb, fast_fb.drive, fast_fb.load):
+        assert obj == dataclasses.replace(obj)
     assert fast_fb.drive.state is ref_fb.drive.state
     assert math.isclose(fast_fb.drive.iq_main, ref_fb.drive.iq_main, rel_tol=1e-9,
                         abs_tol=1e-9 * P.drive.i_max)
