@@ -30,12 +30,14 @@ import os
 
 import numpy as np
 
+from hil.machines.transforms import DELTA
+
 try:
     from numba import njit
 except ImportError:                               # the optional extra 'fast' is not installed
     njit = None
 
-__all__ = ["available", "wanted", "tables", "bench_tick", "state_size"]
+__all__ = ["available", "wanted", "params", "tables", "bench_tick", "drive_tick", "state_size"]
 
 # -- state vector ---------------------------------------------------------------------------
 S_OMEGA, S_THETA, S_TORQUE, S_TL = 0, 1, 2, 3
@@ -72,10 +74,9 @@ def available() -> bool:
 
 
 def params(model) -> np.ndarray:
-    """The parameter vector of a :class:`~hil.bench.model.BenchModel` (electrical)."""
+    """The parameter vector of a :class:`~hil.bench.model.BenchModel`."""
     d, ld, sh = model.drive, model.load, model.shaft
     m, th, dc = d.m, d.thermal, ld.p
-    from hil.machines.transforms import DELTA
     v = np.zeros(param_size)
     v[:P_TCAP] = (
         d.h, d.n, d.h * d.n, model.jb, model.fb, m.pole_pairs, m.rs, m.udc, m.psi1, m.psi3,

@@ -60,8 +60,8 @@ def test_ripple_before_reconfiguration_as_the_electrical_model_gives_it(frac, tl
     _, t_e, w_e = _steady(ELEC, cmd, mask)
     assert fb_m.drive.state is DriveMode.DEGRADED
     assert math.isclose(t_m.mean(), t_e.mean(), rel_tol=0.01)
-    assert math.isclose(t_m.std(), t_e.std(), rel_tol=0.15)      # measured: 7–10 %
-    assert math.isclose(np.ptp(w_m), np.ptp(w_e), rel_tol=0.25)  # speed ripple, measured ≤ 18 %
+    assert math.isclose(t_m.std(), t_e.std(), rel_tol=0.15)      # measured: 7–9 % here
+    assert math.isclose(np.ptp(w_m), np.ptp(w_e), rel_tol=0.25)  # speed ripple, measured 11–18 %
     assert t_m.std() > 0.2 * tl                                    # it does ripple
 
 
