@@ -8,6 +8,8 @@ took in the reference run, so a current crossing zero is not asked for an imposs
 
 import dataclasses
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -115,3 +117,17 @@ def test_environment_forces_the_reference_path(monkeypatch):
     ref = BenchModel(P, DT, compiled=False)
     sched = _schedule("one open, reconfigured")
     assert _run(forced, sched, 4100)[0] == _run(ref, sched, 4100)[0]
+
+
+def test_a_process_without_numba_imports_and_runs_the_reference(tmp_path):
+    # numba made unimportable (as after a plain `pip install enps-hil`): the model still runs
+    code = ("import sys; sys.modules['numba'] = None\n"
+            "from hil.bench.model import BenchCommand, BenchModel\n"
+            "from hil.bench.profile import load_bench\n"
+            "m = BenchModel(load_bench(), 1e-3)\n"
+            "s, fb = m.step(m.reset(), BenchCommand(speed_ref=10.0, drive_enable=True))\n"
+            "print(m.compiled, fb.drive.state.name)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "RUN"]
