@@ -9,7 +9,12 @@ Per tick: the drive's speed loop runs once, then the electrical parts run ``subs
 from the torques at the tick start; the shaft then integrates the substep torques exactly
 (trapezoidal pairs of the end-of-substep samples, held over each substep). With
 ``params.electrical = False`` the torque loops are ideal (T = Tref, TL = TL_ref within the limits)
-and only the shaft is integrated, for fast runs.
+and only the shaft is integrated, for fast runs; open phases keep their effect there: the torque
+limit after reconfiguration is the electrical drive's (eq. 32 at the current limit, ripple-free),
+and before it the torque ripples as fitted to the electrical drive (:mod:`hil.machines.degraded`).
+
+The electrical tick runs compiled (:mod:`hil.bench.kernel`, numba) where numba is installed; the
+code below stays the readable reference and the fallback, held equal to it by tests/bench.
 
 Faults are a separate input (``open_phase_mask``, bit 0 = phase a) so a scenario can inject them;
 the drive reports the mask it sees (ideal detection) and whether it has reconfigured
@@ -21,11 +26,27 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from hil.bench import kernel
 from hil.bench.profile import BenchParams
 from hil.bench.shaft import Shaft
 from hil.machines.dc_machine import DCLoadModel, LoadMode, LoadState
+from hil.machines.degraded import RippleTable, fit_ripple
 from hil.machines.drive import DriveModel, DriveMode, DriveState
 from hil.machines.pmsm import PMSMParams
+
+def _build(cls, **fields):
+    """A frozen dataclass from all its field values, without the generated ``__init__``'s
+    ``object.__setattr__`` per field (a third of a compiled tick). Only for the plain state
+    and feedback classes used here: no ``__post_init__``, every field given."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
+_DRIVE_MODES = tuple(DriveMode)
+_LOAD_MODES = tuple(LoadMode)
 
 __all__ = ["BenchCommand", "BenchState", "DriveFeedback", "LoadFeedback", "BenchFeedback",
            "BenchModel"]
@@ -84,7 +105,10 @@ class BenchFeedback:
 class BenchModel:
     """Drive + DC load + shaft, compiled for the host tick ``dt_tick`` (s)."""
 
-    def __init__(self, params: BenchParams, dt_tick: float):
+    def __init__(self, params: BenchParams, dt_tick: float, compiled: bool | None = None):
+        """``compiled``: run the electrical tick in :mod:`hil.bench.kernel` (default: where
+        numba is installed and ``HIL_BENCH_KERNEL`` is not ``reference``); False runs the
+        readable reference below, True requires the kernel."""
         if not (dt_tick > 0 and math.isfinite(dt_tick)):
             raise ValueError(f"dt_tick must be a positive time in s, got {dt_tick!r}")
         self.params, self.dt = params, dt_tick
@@ -96,6 +120,17 @@ class BenchModel:
         self.load = DCLoadModel(params.dc_machine, self.h, self.substeps)
         self.shaft = Shaft(self.jb, self.fb, self.h)
         self.tick_shaft = Shaft(self.jb, self.fb, dt_tick)
+        if compiled is None:
+            compiled = kernel.wanted()
+        elif compiled and not kernel.available():
+            raise RuntimeError("the compiled bench kernel needs numba (pip install 'enps-hil[fast]')")
+        self.compiled = bool(compiled) and params.electrical
+        if compiled:
+            self._prm = kernel.params(self)
+            self._tables = kernel.tables(self.drive)
+        self._use_kernel = bool(compiled)
+        self._last: tuple = (None, None)             # (state, its kernel vector): no repacking
+        self._ripple: dict[int, RippleTable] = {}    # mechanical mode: fitted per open mask
 
     @property
     def sub_rate_hz(self) -> float:
@@ -111,6 +146,8 @@ class BenchModel:
         mask = int(open_phase_mask) & 31
         if not self.params.electrical:
             return self._step_mechanical(s, cmd, mask)
+        if self.compiled:
+            return self._step_compiled(s, cmd, mask)
         alpha = (s.torque - s.load_torque - self.fb * s.omega) / self.jb
         w_mid = s.omega + 0.5 * alpha * self.dt
         dx, dt_out = self.drive.tick(s.drive, cmd.speed_ref, cmd.drive_enable, cmd.ftc_enable,
@@ -127,6 +164,31 @@ class BenchModel:
                            load_torque=l_prev, drive=dx, load=lx)
         return state, self._feedback(state, mask, dt_out.iq_main, dt_out.iq_sec)
 
+    def _step_compiled(self, s: BenchState, cmd: BenchCommand, mask: int):
+        """The same tick as :meth:`step` through the compiled kernel (state as one vector)."""
+        if s is self._last[0]:                  # the state the last tick returned: its vector
+            x = self._last[1].copy()
+        else:
+            d, lo = s.drive, s.load
+            x = np.array((s.omega, s.theta, s.torque, s.load_torque, *d.i, d.speed_int,
+                          *d.dq_int, *d.nat_int, d.t_ref, d.torque, d.temp, d.mode, d.energy_in,
+                          lo.ia, lo.integral, lo.va, lo.mode, lo.energy_returned, 0.0, 0.0,
+                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        x[kernel.C_SPEED:] = (cmd.speed_ref, cmd.tl_ref, cmd.drive_enable, cmd.load_enable,
+                              cmd.ftc_enable,
+                              math.nan if cmd.torque_ref is None else cmd.torque_ref, mask)
+        kernel.bench_tick(x, self._prm, *self._tables)
+        v = x.tolist()
+        dx = _build(DriveState, i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
+                    nat_int=tuple(v[14:19]), t_ref=v[19], torque=v[20], temp=v[21],
+                    mode=_DRIVE_MODES[int(v[22])], energy_in=v[23])
+        lx = _build(LoadState, ia=v[24], integral=v[25], va=v[26], mode=_LOAD_MODES[int(v[27])],
+                    energy_returned=v[28])
+        state = _build(BenchState, k=s.k + 1, omega=v[0], theta=v[1], torque=v[2],
+                       load_torque=v[3], drive=dx, load=lx)
+        self._last = (state, x)
+        return state, self._feedback(state, mask, v[29], v[30])
+
     def _step_mechanical(self, s: BenchState, cmd: BenchCommand, mask: int):
         d = self.drive
         mode = d.mode_of(cmd.drive_enable, cmd.ftc_enable, mask)
@@ -137,28 +199,76 @@ class BenchModel:
                                                   cmd.torque_ref)
         dc = self.params.dc_machine
         tl = max(-dc.torque_max, min(dc.torque_max, cmd.tl_ref)) if cmd.load_enable else 0.0
-        omega, theta = self.tick_shaft.step(s.omega, s.theta, t_ref - tl)
+        torque = t_mean = t_ref
+        if mode is DriveMode.DEGRADED:            # healthy loops, phase(s) open: the ripple
+            c = self.ripple_table(mask).at(s.omega)
+            p = self.params.pmsm.pole_pairs
+            t_mean = t_ref * RippleTable.mean(c, p * s.theta, p * (s.theta + s.omega * self.dt))
+        omega, theta = self.tick_shaft.step(s.omega, s.theta, t_mean - tl)
+        if mode is DriveMode.DEGRADED:
+            torque = t_ref * RippleTable.shape(c, p * theta)
         iqm, iqs = d.ideal_iq(t_ref)
         pcu = self.params.pmsm.rs * (iqm * iqm + iqs * iqs)       # healthy-current estimate
-        dx = DriveState(speed_int=speed_int, t_ref=t_ref, torque=t_ref,
+        dx = DriveState(speed_int=speed_int, t_ref=t_ref, torque=torque,
                         temp=d.thermal_step(s.drive.temp, pcu), mode=mode,
                         energy_in=s.drive.energy_in)
         ia = -tl / dc.kphi
         va = dc.kphi * 0.5 * (s.omega + omega) + dc.ra * ia
         lx = LoadState(ia=ia, va=va, mode=LoadMode.RUN if cmd.load_enable else LoadMode.OFF,
                        energy_returned=s.load.energy_returned - va * ia * self.dt)
-        state = BenchState(k=s.k + 1, omega=omega, theta=theta, torque=t_ref, load_torque=tl,
+        state = BenchState(k=s.k + 1, omega=omega, theta=theta, torque=torque, load_torque=tl,
                            drive=dx, load=lx)
         return state, self._feedback(state, mask, iqm, iqs)
 
+    def ripple_table(self, mask: int) -> RippleTable:
+        """T/Tref of the healthy strategy with ``mask`` open, fitted to the electrical drive
+        at its first use (:mod:`hil.machines.degraded`)."""
+        table = self._ripple.get(mask)
+        if table is None:
+            t_cal = 0.1 * self.drive.t_lim_healthy      # small: no PI or VSI limit is reached
+            table = self._ripple[mask] = fit_ripple(
+                lambda w: self._degraded_samples(mask, w, t_cal), t_cal,
+                self.params.pmsm.omega_rated)
+        return table
+
+    def _degraded_samples(self, mask: int, w: float, t_ref: float):
+        """(θ electrical, torque) at every substep end of the electrical drive in torque mode,
+        healthy loops, ``mask`` open, at the constant speed ``w``: 20 ms to settle, then at
+        least one electrical period."""
+        d = self.drive
+        p, h, n = self.params.pmsm.pole_pairs, d.h, d.n
+        dt = h * n
+        settle = math.ceil(0.02 / dt)
+        ticks = settle + max(10, math.ceil(2 * math.pi / (p * w) / dt))
+        thetas, torques = [], []
+        if self._use_kernel:
+            x = np.zeros(kernel.state_size)
+            x[kernel.S_TEMP] = self.params.thermal.t_ambient
+            out = np.empty(n)
+        else:
+            xs = d.reset()
+        for k in range(ticks):
+            theta0 = w * k * dt
+            if self._use_kernel:
+                kernel.drive_tick(x, self._prm, 0.0, True, False, mask, w, 0.0, theta0, t_ref,
+                                  *self._tables, out)
+                tq = out.tolist()
+            else:
+                xs, o = d.tick(xs, 0.0, True, False, mask, w, 0.0, theta0, torque_ref=t_ref)
+                tq = o.torque
+            if k >= settle:
+                thetas += [p * (theta0 + w * h * (j + 1)) for j in range(n)]
+                torques += tq
+        return np.array(thetas), np.array(torques)
+
     def _feedback(self, s: BenchState, mask: int, iqm: float, iqs: float) -> BenchFeedback:
         dx, lx = s.drive, s.load
-        return BenchFeedback(
-            DriveFeedback(speed=s.omega, torque=s.torque, state=dx.mode, open_phase_mask=mask,
-                          ftc_active=dx.mode is DriveMode.FTC, iq_main=iqm, iq_sec=iqs,
-                          udc=self.params.pmsm.udc, winding_temp=dx.temp),
-            LoadFeedback(armature_current=lx.ia, load_torque=s.load_torque,
-                         armature_voltage=lx.va, state=lx.mode))
+        return _build(BenchFeedback, drive=_build(
+            DriveFeedback, speed=s.omega, torque=s.torque, state=dx.mode, open_phase_mask=mask,
+            ftc_active=dx.mode is DriveMode.FTC, iq_main=iqm, iq_sec=iqs,
+            udc=self.params.pmsm.udc, winding_temp=dx.temp), load=_build(
+            LoadFeedback, armature_current=lx.ia, load_torque=s.load_torque,
+            armature_voltage=lx.va, state=lx.mode))
 
     @property
     def machine(self) -> PMSMParams:
