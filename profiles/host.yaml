@@ -27,3 +27,11 @@ supervisor:
 record:
   signals_every_ticks: 10     # signals.csv at 100 Hz at the default rate
   flush_interval_s: 0.5       # bound on what a kill -9 can lose from the recording
+
+console:                      # the operator console (hil run --console; docs/console.md)
+  throttle_max_rpm: 900.0     # manual throttle: the ship's rated shaft speed at most
+  throttle_rate_rpm_s: 200.0  # its reference's rate limit (and back to the cycle's)
+  # live parameters, each [low, high]
+  sea_margin: [1.0, 1.5]      # factor on the hull resistance Rt
+  time_scale: [0.25, 2.0]     # the cycle's clock against the host's
+  derivative_tau_s: [0.001, 0.05]   # filter of the derivative dω/dt estimator

@@ -3,7 +3,8 @@ the host, ship and bench profiles so that no number is stated twice."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Literal
 
@@ -44,11 +45,49 @@ class RecordFile:
 
 
 @dataclass(frozen=True)
+class ConsoleFile:
+    """The operator console's limits (hil.console): its throttle and the live parameters it
+    may change while the bench turns, each with its range [low, high]."""
+    throttle_max_rpm: float = param(900.0, unit="rpm", gt=0, le=3000)
+    throttle_rate_rpm_s: float = param(200.0, unit="rpm/s", gt=0, le=10_000)
+    sea_margin: tuple[float, float] = param((1.0, 1.5), ge=0.5, le=3.0,
+                                            doc="factor on the hull resistance Rt")
+    time_scale: tuple[float, float] = param((0.25, 2.0), gt=0, le=10.0,
+                                            doc="the cycle's clock against the host's")
+    derivative_tau_s: tuple[float, float] = param((0.001, 0.05), unit="s", gt=0, le=1.0,
+                                                  doc="filter of the derivative dω/dt estimator")
+
+
+LIVE_PARAMETERS = ("sea_margin", "time_scale", "derivative_tau_s")
+
+
+@dataclass(frozen=True)
+class ConsoleSettings:
+    throttle_max_rpm: float = 900.0
+    throttle_step: float = 0.0                 # rad/s per tick
+    live: tuple[tuple[str, float, float, str], ...] = ()   # (name, low, high, unit)
+
+    def refuse(self, name: str, value) -> str:
+        """Why a live parameter's value is refused ("" if it is taken): the profile's rules
+        (a finite number) and the range the profile declares."""
+        for n, lo, hi, unit in self.live:
+            if n == name:
+                if type(value) not in (int, float) or not math.isfinite(value):
+                    return f"console.live.{name}: expected a number, got {value!r}"
+                if not lo <= value <= hi:
+                    return f"console.live.{name}: {value:g} outside [{lo:g}, {hi:g}] {unit}".rstrip()
+                return ""
+        return f"console.live.{name}: not a live parameter (those: " \
+               f"{', '.join(n for n, *_ in self.live)})"
+
+
+@dataclass(frozen=True)
 class HostFile:
     rate_hz: float = param(1000.0, unit="Hz", ge=100.0, le=5000.0)
     emulation: EmulationFile = param(EmulationFile())
     supervisor: SupervisorFile = param(SupervisorFile())
     record: RecordFile = param(RecordFile())
+    console: ConsoleFile = param(ConsoleFile())
 
 
 @dataclass(frozen=True)
@@ -60,6 +99,7 @@ class HostSettings:
     signals_every: int
     flush_every: int           # ticks between recording flushes
     plausibility: tuple[Rule, ...] = ()   # what the bench can report (bench_plausibility)
+    console: ConsoleSettings = ConsoleSettings()
 
 
 def load_host_file(path: str | Path | None = None) -> HostFile:
@@ -90,7 +130,16 @@ def host_settings(h: HostFile, ship: ShipProfile, bench: BenchParams,
     return HostSettings(dt=dt, emulation=emu, supervisor=sup,
                         signals_every=h.record.signals_every_ticks,
                         flush_every=ticks(h.record.flush_interval_s),
-                        plausibility=bench_plausibility(bench, dt))
+                        plausibility=bench_plausibility(bench, dt),
+                        console=console_settings(h.console, dt))
+
+
+def console_settings(c: ConsoleFile, dt: float) -> ConsoleSettings:
+    units = {f.name: f.metadata["unit"] for f in fields(ConsoleFile)}
+    return ConsoleSettings(
+        throttle_max_rpm=c.throttle_max_rpm,
+        throttle_step=rpm_to_rad_s(c.throttle_rate_rpm_s) * dt,
+        live=tuple((n, *getattr(c, n), units[n]) for n in LIVE_PARAMETERS))
 
 
 # Above this a winding has failed (insulation class H is rated 180 °C): bounds how fast a

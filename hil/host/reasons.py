@@ -23,6 +23,7 @@ class Reason(IntEnum):
     RECORDING_FAILED = 12
     BUS_FAILED = 13
     ABORTED = 14             # an exception ended the run
+    OPERATOR_ESTOP = 15      # the console's ESTOP (button, key): stopped at once, not a failure
 
     @property
     def failed(self) -> bool:
@@ -30,4 +31,5 @@ class Reason(IntEnum):
         return self not in _NOT_FAILED
 
 
-_NOT_FAILED = frozenset((Reason.NONE, Reason.CYCLE_COMPLETE, Reason.OPERATOR_STOP))
+_NOT_FAILED = frozenset((Reason.NONE, Reason.CYCLE_COMPLETE, Reason.OPERATOR_STOP,
+                         Reason.OPERATOR_ESTOP))

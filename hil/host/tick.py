@@ -11,6 +11,7 @@ the emulator, BENCH_CTRL fault injection from the scenario). Nothing here reads 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Iterable, NamedTuple
 
@@ -22,13 +23,13 @@ from drivers.host import HostDrivers
 from hil.cycles import Cycle
 from hil.emulation import EmulationState, emulation_step
 from hil.host.config import HostSettings
-from hil.host.inputs import Input, Kind
+from hil.host.inputs import OPERATOR_KINDS, Input, Kind
 from hil.host.reasons import Reason
 from hil.host.supervisor import Decision, Mode, Observation, Supervisor
 from hil.plant import ShipPlant
 from hil.results import CORE_COLUMNS
 from hil.scenario import NO_FAULTS, Scenario
-from hil.units import m_s_to_kt, rad_s_to_rpm
+from hil.units import m_s_to_kt, rad_s_to_rpm, rpm_to_rad_s
 
 # signals.csv of an emulated run: the simulate layout (full-scale values; the motor torque is
 # the bench's scaled by 1/k) plus the bench's own quantities
@@ -40,7 +41,7 @@ ESTOP_REASONS = {Reason.DRIVE_LOST: "DRIVE_LOST", Reason.OVERSPEED: "OVERSPEED",
                  Reason.NON_FINITE: "NON_FINITE", Reason.ENCODE_REFUSED: "NON_FINITE"}
 _CYCLE_END = (Input(Kind.STOP, Reason.CYCLE_COMPLETE, "cycle complete"),)
 _INPUT_EVENT = {Kind.STOP: "stop requested: ", Kind.STOP_NOW: "stop requested: ",
-                Kind.FAIL: "failure: "}
+                Kind.FAIL: "failure: ", Kind.ESTOP: "ESTOP: ", Kind.MARK: "mark: "}
 # the modes step() compares with every tick, as module names (``Mode.X`` costs ~70 ns: it goes
 # through EnumType.__getattr__ in Python 3.11)
 _RUN, _STOPPING, _FAULT = Mode.RUN, Mode.STOPPING, Mode.FAULT
@@ -85,6 +86,16 @@ class HostTick:
         self._next_event_t = scenario.events[0].t if scenario.events else math.inf
         self._ftc = False
         self._mode = Mode.INIT
+        # the operator console's (hil.host.inputs OPERATOR_KINDS): the cycle's clock runs from
+        # (_k0, _t0) at _time_scale; a manual throttle's target and its rate-limited reference
+        # (nan: start from this tick's cycle reference); the open-phase mask last injected
+        self._k0, self._t0, self._time_scale = 0, 0.0, 1.0
+        self._sea_margin = 1.0
+        self._throttle: float | None = None
+        self._w_manual: float | None = None
+        self._mask = 0
+        self._estop = False
+        self._operator_frames: list[can.Message] = []   # the operator's injections, to send
 
     # -----------------------------------------------------------------------------------------
     def step(self, k: int, frames: Iterable, inputs: tuple[Input, ...] = ()) -> TickOutput:
@@ -100,17 +111,21 @@ class HostTick:
         motor_torque = dv.get("torque", 0.0)
 
         running = self._mode == _RUN
-        t_cycle = (k - self.k_run) * s.dt if self.k_run is not None else 0.0
+        t_cycle = self._t0 + (k - self._k0) * s.dt * self._time_scale \
+            if self.k_run is not None else 0.0
         if inputs:
-            self._take(k, inputs)
+            inputs = self._take(k, inputs, t_cycle)
         if running and t_cycle >= self.duration:
             inputs = (*inputs, *_CYCLE_END)
 
         # ship plant and eq. 39 at the measured shaft speed
         tp, qp, rt, j = self.plant.forces(omega, self.vs)
+        rt *= self._sea_margin
         emu, tl, acted = emulation_step(emu_p, self.emu, s.dt, omega, qp, motor_torque)
         wanted = emu.wanted
         w_ref = self.cycle.reference(t_cycle) if running else 0.0
+        if self._w_manual is not None and running:
+            w_ref = self._manual_ref(k, w_ref)
         finite = all(map(math.isfinite, (tp, qp, rt, tl, wanted, w_ref, omega, motor_torque)))
 
         d_age, l_age = d.age(k), ld.age(k)
@@ -130,6 +145,8 @@ class HostTick:
             self._on_mode(k, dec)
 
         out: list[can.Message] = []
+        if self._operator_frames:
+            out, self._operator_frames = self._operator_frames, []
         if dec.cycle_running:
             self.emu = emu
             if acted and emu.guard_ticks == 1:
@@ -152,7 +169,10 @@ class HostTick:
             out = self._leave(k)         # instead of the tick's own frames
         else:
             out.insert(0, self._command(k, speed_ref, tl, dec))
-            if dec.estop:
+            if self._estop:
+                self._estop = False
+                out.append(drivers.estop("OPERATOR"))
+            elif dec.estop:
                 out.append(drivers.estop(ESTOP_REASONS.get(dec.code, "UNSPECIFIED")))
             elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
                 out.append(drivers.estop(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED")))
@@ -181,12 +201,91 @@ class HostTick:
             self._mode = Mode.FAULT
             return self.drivers.command(k, 0.0, 0.0, False, False, False)
 
-    def _take(self, k: int, inputs: tuple[Input, ...]) -> None:
-        """Keep this tick's inputs (for the manifest) and say them in the run's log."""
+    def _take(self, k: int, inputs: tuple[Input, ...], t_cycle: float) -> tuple[Input, ...]:
+        """Keep this tick's inputs (for the manifest), say them in the run's log and act on the
+        operator's; returns the supervisor's (an ESTOP is its stop-at-once)."""
+        out = []
         for i in inputs:
             self.inputs.append((k, i))
             if i.kind in _INPUT_EVENT:
                 self.events.append((k, _INPUT_EVENT[i.kind] + i.text))
+            if i.kind in OPERATOR_KINDS:
+                refused = self._operate(k, i, t_cycle)
+                if refused:
+                    self.events.append((k, f"refused: {i.kind.value} {i.name} {i.value}: {refused}"))
+                if i.kind is Kind.ESTOP:
+                    out.append(Input(Kind.STOP_NOW, i.reason, i.text))
+            else:
+                out.append(i)
+        return tuple(out)
+
+    def _operate(self, k: int, i: Input, t_cycle: float) -> str:
+        """One operator input (the console validated it; this checks again): "" or why it
+        was refused."""
+        kind, v, running = i.kind, i.value, self._mode == _RUN
+        c = self.s.console
+        if kind is Kind.ESTOP:
+            self._estop = True
+        elif kind is Kind.THROTTLE:
+            if v is None:
+                if self._throttle is not None:
+                    self.events.append((k, "throttle given back to the cycle"))
+                self._throttle = None
+            elif not running:
+                return f"not in RUN (mode {self._mode.name})"
+            elif not abs(v) <= c.throttle_max_rpm:
+                return f"outside ±{c.throttle_max_rpm:g} rpm"
+            else:
+                if self._throttle is None:
+                    self.events.append((k, f"manual throttle: {v:g} rpm"))
+                    self._w_manual = math.nan
+                self._throttle = rpm_to_rad_s(v)
+        elif kind is Kind.PARAM:
+            why = c.refuse(i.name, v)
+            if why:
+                return why
+            if i.name == "time_scale":   # the cycle's clock goes on from where it is
+                if self.k_run is not None:
+                    self._k0, self._t0 = k, t_cycle
+                self._time_scale = v
+            elif i.name == "sea_margin":
+                self._sea_margin = v
+            elif i.name == "derivative_tau_s":
+                self.s = dataclasses.replace(self.s, emulation=dataclasses.replace(
+                    self.s.emulation, derivative_tau=v))
+            self.events.append((k, f"parameter {i.name} = {v:g}"))
+        elif kind is Kind.PHASE:
+            if not running:
+                return f"not in RUN (mode {self._mode.name})"
+            if i.name not in ("open", "close") or v not in (1, 2, 3, 4, 5):
+                return "expected open/close of phase 1 to 5"
+            if self.harness is None:     # a real bench: the operator's mark only
+                self.events.append((k, f"mark: {i.name} phase {v:g} (real bench: not injected)"))
+                return ""
+            bit = 1 << (int(v) - 1)
+            self._mask = self._mask | bit if i.name == "open" else self._mask & ~bit
+            self._operator_frames.append(self.harness.phase_mask(self._mask))
+            self.events.append((k, f"inject: open-phase mask {self._mask:05b} (operator)"))
+        elif kind is Kind.FTC:
+            self._ftc = bool(v)
+            self.events.append((k, "fault-tolerant references " + ("on" if v else "off") +
+                                " (operator)"))
+        return ""
+
+    def _manual_ref(self, k: int, w_cycle: float) -> float:
+        """The manual throttle's reference: towards its target (or, given back, towards the
+        cycle's) at the console's rate; the cycle's again once it is reached."""
+        w = self._w_manual
+        if w != w:                       # nan: manual from this tick, where the cycle is
+            w = w_cycle
+        target = w_cycle if self._throttle is None else self._throttle
+        step = self.s.console.throttle_step
+        if self._throttle is None and abs(target - w) <= step:
+            self._w_manual = None
+            return w_cycle
+        w += max(-step, min(step, target - w))
+        self._w_manual = w
+        return w
 
     def _leave(self, k: int) -> list[can.Message]:
         """The run's last frames (a LEAVE input): never a torque command left standing — a
@@ -206,7 +305,9 @@ class HostTick:
             text += f": {self.supervisor.reason}"
         self.events.append((k, text))
         if dec.mode == Mode.RUN:
-            self.k_run = k
+            self.k_run = self._k0 = k
+        else:
+            self._throttle = self._w_manual = None
         self._mode = dec.mode
 
     def _why_lost(self, code: Reason, reason: str) -> str:
@@ -236,7 +337,7 @@ class HostTick:
             if self.harness is None:
                 continue
             if e.open_phases or e.close_phases:
-                mask = self.scenario.open_mask_at(e.t)
+                mask = self._mask = self.scenario.open_mask_at(e.t)
                 self.events.append((k, f"inject: open-phase mask {mask:05b}"))
             else:
                 out.append(self.harness.comm_fault(e.comm, e.target, e.value, e.duration))
