@@ -22,6 +22,7 @@ COMMANDS = (
     "bench",
     "replay",
     "monitor",
+    "console",
     "report",
     "propeller",
     "resistance",

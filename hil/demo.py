@@ -14,7 +14,7 @@ import socket
 import subprocess
 import sys
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from drivers.bus import open_bus
@@ -70,16 +70,26 @@ def emulator_on(session: Session, spec: str):
         yield lambda n: poll(emulator, bus, n)
 
 
-def run_demo(session: Session, out: Path, realtime: bool = True) -> tuple[int, dict]:
+def _console(args, out: Path, spec: str):
+    """The operator console's link (and its server with --console); none without args."""
+    if args is None:
+        return nullcontext()
+    from hil.console.launch import console_from_args
+    return console_from_args(args, out, spec, inject=True)
+
+
+def run_demo(session: Session, out: Path, realtime: bool = True,
+             console_args=None) -> tuple[int, dict]:
     spec = f"socketcan:{VCAN}" if vcan_up() else "virtual:hil-demo"
     print(f"hil demo: bus {spec}" + ("" if spec.startswith("socketcan") else
           f" (no {VCAN} here: python-can's in-process virtual bus, the emulator answering in "
           "the host's process)"), flush=True)
     t0 = time.perf_counter()
     with emulator_on(session, spec) as peer:
-        with open_bus(spec, receive_ids=host_receive_ids(HostDrivers())) as bus:
+        with open_bus(spec, receive_ids=host_receive_ids(HostDrivers())) as bus, \
+                _console(console_args, out, spec) as console:
             result, summary = run_host(session, bus, out, bus_spec=spec, bitrate=None, inject=True,
-                                       realtime=realtime, peer=peer)
+                                       realtime=realtime, peer=peer, console=console)
     cols = read_csv(out / "signals.csv")
     running = {k: v[cols["mode"] == 2] for k, v in cols.items()}
     ref = reference_run(session.plant, session.cycle, session.settings, session.bench,

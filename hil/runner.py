@@ -29,13 +29,13 @@ def host_receive_ids(drivers) -> list[int]:
 def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bitrate: int | None,
              frames_format: str = "blf", inject: bool = False, realtime: bool = True,
              cpu: int | None = None, dma_latency: bool = False, busload_limit: float = 0.7,
-             status: bool = True, peer=None) -> tuple[RunResult, dict]:
+             status: bool = True, peer=None, console=None) -> tuple[RunResult, dict]:
     load = check_bus_load(1.0 / session.settings.dt, bitrate, busload_limit)
     run_directory(out)
     host = HostTick(session.settings, session.plant, session.cycle, session.scenario,
                     inject=inject, duration=session.options.get("duration"))
     runtime = HostRuntime(host, bus, out, frames_format, realtime=realtime, cpu=cpu,
-                          dma_latency=dma_latency, peer=peer,
+                          dma_latency=dma_latency, peer=peer, console=console,
                           status=_status_line if status and sys.stderr.isatty() else None)
     print(f"hil run: {session.cycle.name} ({session.scenario.name}) on {bus_spec} at "
           f"{1 / session.settings.dt:g} Hz; bus load {100 * load.load:.1f} % worst case", flush=True)

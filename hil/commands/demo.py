@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from hil.console.launch import add_console_arguments
 from hil.demo import run_demo
 from hil.session import open_session
 
@@ -24,12 +25,13 @@ def add_parser(sub) -> None:
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     p.add_argument("--out", type=Path, default=Path("runs") / "demo", help="run directory (default: runs/demo)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling")
-    p.set_defaults(func=run)
+    add_console_arguments(p)
+    p.set_defaults(func=run, host="host")
 
 
 def run(args) -> int:
     session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
-    code, summary = run_demo(session, args.out, realtime=not args.no_rt)
+    code, summary = run_demo(session, args.out, realtime=not args.no_rt, console_args=args)
     if code:
         print(f"hil: demo ended {summary['final_mode']}: {summary['reason'] or summary['error']}",
               file=sys.stderr)

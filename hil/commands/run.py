@@ -9,6 +9,7 @@ from pathlib import Path
 from drivers.bus import open_bus, parse_spec
 from drivers.host import HostDrivers
 from hil.cli import add_bus_argument, add_session_arguments
+from hil.console.launch import add_console_arguments, console_from_args
 from hil.record import FRAME_FORMATS
 from hil.runner import host_receive_ids, run_host
 from hil.report import write_report
@@ -35,6 +36,7 @@ def add_parser(sub) -> None:
     p.add_argument("--cpu", type=int, default=None, help="pin the host to this CPU")
     p.add_argument("--dma-latency", action="store_true", help="hold /dev/cpu_dma_latency at 0")
     p.add_argument("--busload-limit", type=float, default=0.7, help="refuse above this worst-case load")
+    add_console_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -44,11 +46,13 @@ def run(args) -> int:
     out = args.out or Path("runs") / f"run-{session.cycle.name}"
     _, _, bitrate = parse_spec(args.bus)
     ids = host_receive_ids(HostDrivers())
-    with open_bus(args.bus, receive_ids=ids) as bus:
+    with open_bus(args.bus, receive_ids=ids) as bus, \
+            console_from_args(args, out, args.bus, args.inject) as console:
         result, summary = run_host(session, bus, out, bus_spec=args.bus, bitrate=bitrate,
                                    frames_format=args.format, inject=args.inject,
                                    realtime=not args.no_rt, cpu=args.cpu,
-                                   dma_latency=args.dma_latency, busload_limit=args.busload_limit)
+                                   dma_latency=args.dma_latency, busload_limit=args.busload_limit,
+                                   console=console)
     host = result.host
     print(f"hil run: report {write_report(out)}")
     if host.failed:

@@ -67,12 +67,13 @@ class RunResult:
 class HostRuntime:
     def __init__(self, host: HostTick, bus: can.BusABC, out: Path, frames_format: str = "blf",
                  realtime: bool = True, cpu: int | None = None, dma_latency: bool = False,
-                 status=None, peer=None):
+                 status=None, peer=None, console=None):
         self.host, self.bus, self.out = host, bus, out
         self.frames_path = out / f"frames.{frames_format}"
         self.realtime, self.cpu, self.dma_latency = realtime, cpu, dma_latency
         self.status = status          # callable(host, counts, n) every ~0.25 s, or None
         self.peer = peer              # callable(n) after each tick's sends: an in-process bus peer
+        self.console = console        # hil.console.link.HostLink: operator inputs and snapshots
         self.counts = RunCounts()
         self._signals = 0
         self._pending: list[Input] = []   # the next tick's inputs
@@ -109,6 +110,9 @@ class HostRuntime:
         status_every = max(1, int(0.25 / host.s.dt))
         n = 0
         done_at = None
+        console = self.console
+        if console is not None:
+            console.start(host.s.dt)
         try:
             # what waits on the bus before the first tick (a babbler's backlog since the bus
             # opened) is taken now, outside any deadline: classified as tick 0's drain would
@@ -121,7 +125,10 @@ class HostRuntime:
                 k, late = sched.wait_next()
                 t_wake = time.monotonic_ns()
                 frames = self._drain()
-                out = host.step(n, frames, self._take_inputs())
+                inputs = self._take_inputs()
+                if console is not None:       # the operator's, drained at the tick boundary
+                    inputs += console.drain()
+                out = host.step(n, frames, inputs)
                 sent = [m for m in out.frames if self._send(m)]
                 t_out = time.monotonic_ns()
                 response.add(t_out - t_wake)
@@ -135,8 +142,10 @@ class HostRuntime:
                     self.peer(n)
                 if out.row is not None:
                     signals_csv.write(out.row)
-                timing_csv.write((n, k, late / 1e3, (t_out - t_wake) / 1e3,
-                                  (time.monotonic_ns() - t_wake) / 1e3))
+                compute_us = (time.monotonic_ns() - t_wake) / 1e3
+                timing_csv.write((n, k, late / 1e3, (t_out - t_wake) / 1e3, compute_us))
+                if console is not None:
+                    console.after_tick(n, host, compute_us, sched.missed, counts.drained)
                 n += 1
                 counts.ticks = n
                 if n % flush_every == 0:
@@ -227,7 +236,10 @@ class HostRuntime:
         """Never leave a torque command standing: the host's last tick, stepped with LEAVE
         (a disabled command, ESTOP if failed), and the same frames without it if it raises."""
         try:
-            frames = self.host.step(n, (), (*self._take_inputs(), tick_inputs.LEAVE)).frames
+            last = self._take_inputs()
+            if self.console is not None:
+                last += self.console.drain()
+            frames = self.host.step(n, (), (*last, tick_inputs.LEAVE)).frames
         except Exception:  # the host itself broke (an aborted run's exception goes on)
             drivers = self.host.drivers
             frames = [drivers.command(n, 0.0, 0.0, False, False, False), drivers.estop("SHUTDOWN")]

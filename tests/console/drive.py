@@ -1,0 +1,195 @@
+"""Drive a console on an emulated run with a real headless Chromium, and say what was seen.
+
+Run inside a private network namespace (tools/netns run -- python tests/console/drive.py ...):
+``hil bench`` and ``hil run --console`` on python-can's udp_multicast bus, a bus listener
+timing each ESTOP frame, one controlling page and one watching page (Playwright with the
+system's chromium). Writes its observations as JSON (--json) for tests/console and for the
+figures in docs/console.md; --measure runs the host-cost comparison instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import can
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+BUS = "udp_multicast:239.74.163.2"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ESTOP_ID = 0x10
+
+
+def host_profile(out: Path, rate: float, link_timeout: int) -> Path:
+    data = yaml.safe_load((ROOT / "profiles" / "host.yaml").read_text())
+    data["rate_hz"] = rate
+    data["supervisor"]["link_timeout_ticks"] = link_timeout
+    path = out / "host.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+class Listener(threading.Thread):
+    """Every ESTOP frame on the bus, with the time it arrived (time.time())."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.bus = can.Bus(interface="udp_multicast", channel=BUS.split(":", 1)[1])
+        self.estops: list[tuple[float, bytes]] = []
+        self.running = True
+
+    def run(self):
+        while self.running:
+            m = self.bus.recv(0.05)
+            if m is not None and m.arbitration_id == ESTOP_ID:
+                self.estops.append((time.time(), bytes(m.data)))
+
+    def stop(self):
+        self.running = False
+        self.join(1)
+        self.bus.shutdown()
+
+
+def start(out: Path, profile: Path, cycle: str, console: bool, extra=()) -> tuple:
+    py = [sys.executable, "-m", "hil"]
+    bench = subprocess.Popen(py + ["bench", "--bus", BUS, "--accept-bench-ctrl", "--host",
+                                   str(profile), "--idle-exit", "20", "--watchdog-ms", "200",
+                                   "--no-rt"],
+                             stdout=open(out / "bench.log", "w"), stderr=subprocess.STDOUT)
+    time.sleep(1.0)
+    cmd = py + ["run", "--bus", BUS, "--host", str(profile), "--cycle", cycle, "--inject",
+                "--out", str(out / "run"), *extra] + (["--console"] if console else [])
+    host = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=open(out / "run.err", "w"),
+                            text=True)
+    url = None
+    if console:
+        for line in host.stdout:
+            m = re.search(r"hil console: (http\S+)", line)
+            if m:
+                url = m.group(1)
+                break
+    return bench, host, url
+
+
+def finish(bench, host, timeout=120) -> tuple[int, str]:
+    try:
+        rest = host.communicate(timeout=timeout)[0]
+    except subprocess.TimeoutExpired:
+        host.send_signal(2)
+        rest = host.communicate(timeout=30)[0]
+    bench.send_signal(2)
+    try:
+        bench.wait(10)
+    except subprocess.TimeoutExpired:
+        bench.kill()
+    return host.returncode, rest
+
+
+def wait_for(page, expr: str, timeout: float = 10.0):
+    page.wait_for_function(expr, timeout=timeout * 1000)
+    return page.evaluate(expr)
+
+
+def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> dict:
+    from playwright.sync_api import sync_playwright
+
+    seen: dict = {}
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        for attempt in range(20):      # a loaded machine may take seconds to start serving
+            try:
+                page.goto(url)
+                page.wait_for_function("window.hil !== undefined", timeout=20000)
+                break
+            except Exception:
+                time.sleep(0.5)
+        wait_for(page, "window.hil && window.hil.controller === true && window.hil.n > 5", 20)
+        watcher = browser.new_page()
+        watcher.goto(url)
+        wait_for(watcher, "window.hil.hello !== undefined", 10)
+        seen["watcher_role"] = watcher.evaluate("window.hil.controller")
+        # the speed trace updates: ticks and shaft speed move on the page
+        wait_for(page, "window.hil.last.mode === 2", 20)          # RUN
+        a = page.evaluate("[window.hil.n, window.hil.last.tick, window.hil.last.omega_rpm]")
+        time.sleep(2.0)
+        b = page.evaluate("[window.hil.n, window.hil.last.tick, window.hil.last.omega_rpm]")
+        seen["trace"] = [a, b]
+        # open phase 1: the drive reports it open
+        page.click("#open-1")
+        seen["open_ack"] = wait_for(page, "window.hil.acks.includes('phase')", 5)
+        seen["open_mask"] = wait_for(page, "window.hil.last.open_mask === 1 && window.hil.last.open_mask", 10)
+        # the throttle moves the shaft: 300 rpm, well away from the cycle's 560-700 rpm
+        page.fill("#thr", "300") if False else page.evaluate("document.getElementById('thr').value = 300")
+        page.click("#thr-take")
+        t0 = time.time()
+        wait_for(page, "window.hil.last.manual_rpm <= 301 && Math.abs(window.hil.last.omega_rpm - 300) < 25", 15)
+        seen["throttle"] = {"after_s": time.time() - t0,
+                            "omega_rpm": page.evaluate("window.hil.last.omega_rpm"),
+                            "cycle_ref_rpm": page.evaluate("window.hil.last.omega_ref_rpm")}
+        page.fill("#mark-text", "throttle at 300 rpm")
+        page.click("#mark")
+        # a watcher's control is refused with its reason
+        watcher.click("#thr-take")
+        seen["watcher_refused"] = wait_for(watcher, "window.hil.refused.length > 0 && window.hil.refused[0]", 5)
+        time.sleep(1.0)
+        if screenshot is not None:
+            page.screenshot(path=str(screenshot))
+        # ESTOP by the keyboard: the frame on the bus, and the run ends
+        before = len(listener.estops)
+        page.keyboard.press("Escape") if False else None
+        t_click = time.time()
+        page.click("#estop")
+        deadline = time.time() + 5
+        while len(listener.estops) == before and time.time() < deadline:
+            time.sleep(0.001)
+        seen["estop_frames"] = [(t - t_click, d.hex()) for t, d in listener.estops[before:]]
+        time.sleep(1.5)
+        seen["final_mode_on_page"] = page.evaluate("window.hil.last.mode")
+        browser.close()
+    return seen
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--json", type=Path, required=True)
+    p.add_argument("--rate", type=float, default=250.0)
+    p.add_argument("--screenshot", type=Path, default=None)
+    a = p.parse_args()
+    a.out.mkdir(parents=True, exist_ok=True)
+    profile = host_profile(a.out, a.rate, 50)
+    listener = Listener()
+    listener.start()
+    bench, host, url = start(a.out, profile, "maneuver_120s", True)
+    result: dict = {"url": url}
+    try:
+        result["seen"] = browse(url, a.out, listener, a.screenshot)
+    except Exception as exc:
+        result["error"] = f"{type(exc).__name__}: {exc}"
+        host.send_signal(2)
+    finally:
+        result["host_exit"], result["host_stdout"] = finish(bench, host)
+        listener.stop()
+    run = a.out / "run"
+    if (run / "summary.json").exists():
+        result["summary"] = json.loads((run / "summary.json").read_text())
+        result["manifest_inputs"] = json.loads((run / "manifest.json").read_text())["inputs"]
+    check = subprocess.run([sys.executable, "-m", "hil", "replay", "check", str(run / "frames.blf")],
+                           capture_output=True, text=True)
+    result["replay"] = {"code": check.returncode, "out": check.stdout + check.stderr}
+    a.json.write_text(json.dumps(result, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
