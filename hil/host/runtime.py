@@ -111,6 +111,7 @@ class HostRuntime:
         n = 0
         done_at = None
         console = self.console
+        compute_us = 0.0
         if console is not None:
             console.start(host.s.dt)
         try:
@@ -142,10 +143,10 @@ class HostRuntime:
                     self.peer(n)
                 if out.row is not None:
                     signals_csv.write(out.row)
+                if console is not None:     # the last tick's compute: this one's counts it
+                    console.after_tick(n, host, compute_us, sched.missed, counts.drained)
                 compute_us = (time.monotonic_ns() - t_wake) / 1e3
                 timing_csv.write((n, k, late / 1e3, (t_out - t_wake) / 1e3, compute_us))
-                if console is not None:
-                    console.after_tick(n, host, compute_us, sched.missed, counts.drained)
                 n += 1
                 counts.ticks = n
                 if n % flush_every == 0:

@@ -9,6 +9,7 @@ import numpy as np
 
 from hil.cycles import Cycle
 from hil.errors import HilError
+from hil.report.operator import operator_actions
 from hil.host.supervisor import Mode
 from hil.report.rundir import RunDir
 
@@ -38,6 +39,12 @@ def run_context(run: RunDir) -> RunContext:
         ctx.events = ctx.session.scenario.markers()
     else:
         ctx.torque_base = _default_torque_base(ctx)
+    events = run.fact("host_events") or (run.manifest or {}).get("events")
+    try:   # the operator's actions (hil.console) beside the scenario's faults
+        ctx.events = ctx.events + [(t, text) for _, t, text in
+                                   operator_actions(run.manifest, events, run.rate_hz)]
+    except HilError as exc:
+        ctx.notes.append(f"no operator actions ({exc})")
     ctx.cols = _cycle_rows(run.signals, ctx)
     if ctx.cols is not None and ctx.cols.get("t_s", np.zeros(0)).size:
         end = float(ctx.cols["t_s"].max())   # a run cut short shows only the events it reached

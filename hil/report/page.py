@@ -7,9 +7,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from hil.errors import ConfigError
+from hil.errors import ConfigError, HilError
 from hil.report import html as h
 from hil.report.context import EMULATED, RunContext, run_context
+from hil.report.operator import operator_actions
 from hil.report.plots import (Figure, bench_figure, overlay, paper_figures, timing_figure,
                               timing_stats)
 from hil.report.rundir import FRAME_LOGS, KNOWN_FILES, RunDir, load_run
@@ -55,6 +56,7 @@ def render(run: RunDir, ctx: RunContext, work: Path, reference: bool = True) -> 
         _timing(run, period_us, work),
         _frames(run),
         _events(run),
+        _operator(run),
         _peaks(run),
         _files(run, ctx),
     ]
@@ -216,6 +218,19 @@ def _events(run: RunDir) -> str:
 
 
 _UNITS = (("_rpm", "rpm"), ("_Nm", "N·m"), ("_kt", "kt"), ("_N", "N"), ("_W", "W"), ("_A", "A"))
+
+
+def _operator(run: RunDir) -> str:
+    """The operator console's actions, on the figures' time axis (hil.report.operator)."""
+    try:
+        rows = operator_actions(run.manifest, run.fact("host_events"), run.rate_hz)
+    except HilError:
+        return ""
+    if not rows:
+        return ""
+    return h.section("Operator actions", h.table(("tick", "cycle time s", "action"),
+                                                 [(k, f"{t:.2f}", text) for k, t, text in rows],
+                                                 (True, True, False)), "operator")
 
 
 def _peaks(run: RunDir) -> str:

@@ -62,8 +62,7 @@ class Listener(threading.Thread):
 def start(out: Path, profile: Path, cycle: str, console: bool, extra=()) -> tuple:
     py = [sys.executable, "-m", "hil"]
     bench = subprocess.Popen(py + ["bench", "--bus", BUS, "--accept-bench-ctrl", "--host",
-                                   str(profile), "--idle-exit", "20", "--watchdog-ms", "200",
-                                   "--no-rt"],
+                                   str(profile), "--idle-exit", "20", "--watchdog-ms", "500"],
                              stdout=open(out / "bench.log", "w"), stderr=subprocess.STDOUT)
     time.sleep(1.0)
     cmd = py + ["run", "--bus", BUS, "--host", str(profile), "--cycle", cycle, "--inject",
@@ -104,19 +103,10 @@ def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> 
 
     seen: dict = {}
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        for attempt in range(20):      # a loaded machine may take seconds to start serving
-            try:
-                page.goto(url)
-                page.wait_for_function("window.hil !== undefined", timeout=20000)
-                break
-            except Exception:
-                time.sleep(0.5)
+        browser = launch(pw)
+        page = open_page(browser, url)
         wait_for(page, "window.hil && window.hil.controller === true && window.hil.n > 5", 20)
-        watcher = browser.new_page()
-        watcher.goto(url)
-        wait_for(watcher, "window.hil.hello !== undefined", 10)
+        watcher = open_page(browser, url)
         seen["watcher_role"] = watcher.evaluate("window.hil.controller")
         # the speed trace updates: ticks and shaft speed move on the page
         wait_for(page, "window.hil.last.mode === 2", 20)          # RUN
@@ -129,7 +119,7 @@ def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> 
         seen["open_ack"] = wait_for(page, "window.hil.acks.includes('phase')", 5)
         seen["open_mask"] = wait_for(page, "window.hil.last.open_mask === 1 && window.hil.last.open_mask", 10)
         # the throttle moves the shaft: 300 rpm, well away from the cycle's 560-700 rpm
-        page.fill("#thr", "300") if False else page.evaluate("document.getElementById('thr').value = 300")
+        page.evaluate("document.getElementById('thr').value = 300")
         page.click("#thr-take")
         t0 = time.time()
         wait_for(page, "window.hil.last.manual_rpm <= 301 && Math.abs(window.hil.last.omega_rpm - 300) < 25", 15)
@@ -146,9 +136,8 @@ def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> 
             page.screenshot(path=str(screenshot))
         # ESTOP by the keyboard: the frame on the bus, and the run ends
         before = len(listener.estops)
-        page.keyboard.press("Escape") if False else None
         t_click = time.time()
-        page.click("#estop")
+        page.keyboard.press("Escape")
         deadline = time.time() + 5
         while len(listener.estops) == before and time.time() < deadline:
             time.sleep(0.001)
@@ -159,14 +148,89 @@ def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> 
     return seen
 
 
+def launch(pw):
+    return pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+
+
+def open_page(browser, url: str):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    for _ in range(40):
+        try:
+            page.goto(url)
+            page.wait_for_function("window.hil !== undefined && window.hil.hello !== undefined",
+                                   timeout=20000)
+            return page
+        except Exception:
+            time.sleep(0.5)
+    raise RuntimeError(f"the console at {url} did not answer")
+
+
+def measure(out: Path, listener: Listener, seconds: float, window: float) -> dict:
+    """One run at the shipped 1 kHz: windows with a page attached and streaming, alternating
+    with windows without; then ESTOP click → frame on the bus from a console attached to the
+    finished run's directory (no host answering)."""
+    from playwright.sync_api import sync_playwright
+
+    profile = host_profile(out, 1000.0, 500)
+    bench, host, url = start(out, profile, "maneuver_120s", True, ["--duration", f"{seconds:g}"])
+    windows = []
+    with sync_playwright() as pw:
+        browser = launch(pw)
+        page = open_page(browser, url)
+        page.wait_for_function("window.hil.last && window.hil.last.mode === 2", timeout=30000)
+        page.close()
+        t_end = time.time() + seconds - 2 * window
+        while time.time() < t_end:
+            time.sleep(window)                              # no page
+            page = open_page(browser, url)
+            a = page.evaluate("window.hil.last.tick")
+            time.sleep(window)                              # a page streaming
+            windows.append((a, page.evaluate("window.hil.last.tick")))
+            page.close()
+        browser.close()
+    code, stdout = finish(bench, host, timeout=seconds + 60)
+    # ESTOP latency: the console alone on the bus, the host gone
+    server = subprocess.Popen([sys.executable, "-m", "hil.console.server", str(out / "run")],
+                              stdout=subprocess.PIPE, text=True)
+    url = re.search(r"(http\S+)", server.stdout.readline()).group(1)
+    latencies = []
+    with sync_playwright() as pw:
+        browser = launch(pw)
+        page = open_page(browser, url)
+        for _ in range(60):
+            before = len(listener.estops)
+            page.click("#estop")
+            deadline = time.time() + 2
+            while len(listener.estops) == before and time.time() < deadline:
+                time.sleep(0.0005)
+            click = page.evaluate("window.hil.estopClicks[window.hil.estopClicks.length - 1]")
+            if len(listener.estops) > before:
+                latencies.append(listener.estops[before][0] * 1e3 - click)
+            time.sleep(0.05)
+        browser.close()
+    server.terminate()
+    return {"windows": windows, "host_exit": code, "host_stdout": stdout,
+            "estop_ms": latencies}
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--json", type=Path, required=True)
     p.add_argument("--rate", type=float, default=250.0)
     p.add_argument("--screenshot", type=Path, default=None)
+    p.add_argument("--measure", type=float, default=None, metavar="SECONDS",
+                   help="measure the host's cost with and without a page instead")
+    p.add_argument("--window", type=float, default=8.0)
     a = p.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
+    if a.measure:
+        listener = Listener()
+        listener.start()
+        r = measure(a.out, listener, a.measure, a.window)
+        listener.stop()
+        a.json.write_text(json.dumps(r, indent=1))
+        return 0
     profile = host_profile(a.out, a.rate, 50)
     listener = Listener()
     listener.start()

@@ -20,7 +20,7 @@ const kilo = (v) => (v === null ? null : v / 1e3);
 const DERIVED = { motor_torque_kNm: (r) => kilo(r.motor_torque_Nm), qp_kNm: (r) => kilo(r.qp_Nm),
   tp_kN: (r) => kilo(r.tp_N), rt_kN: (r) => kilo(r.rt_N), pe_kW: (r) => kilo(r.pe_W), pa_kW: (r) => kilo(r.pa_W) };
 const MODES = ["INIT", "ARMED", "RUN", "STOPPING", "SAFE", "FAULT"];
-const state = { n: 0, last: null, controller: false, paused: false, events: [], refused: [], acks: [] };
+const state = { estopClicks: [], n: 0, last: null, controller: false, paused: false, events: [], refused: [], acks: [] };
 window.hil = state;
 let fields = [], dt = 0.001, cols = {}, xs = [], plots = [], dirty = false, ws;
 
@@ -133,8 +133,9 @@ function buildLive(live) {
 }
 
 function controls() {
-  $("estop").onclick = () => send({ op: "estop" });
-  document.addEventListener("keydown", (e) => { if (e.key === "Escape") { e.preventDefault(); send({ op: "estop" }); } });
+  const estop = () => { state.estopClicks.push(performance.timeOrigin + performance.now()); send({ op: "estop" }); };
+  $("estop").onclick = estop;
+  document.addEventListener("keydown", (e) => { if (e.key === "Escape") { e.preventDefault(); estop(); } });
   $("stop").onclick = () => send({ op: "stop" });
   $("pause").onclick = () => setPaused(!state.paused);
   $("thr").oninput = () => { $("thr-v").textContent = $("thr").value + " rpm"; };
