@@ -213,6 +213,25 @@ def measure(out: Path, listener: Listener, seconds: float, window: float) -> dic
             "estop_ms": latencies}
 
 
+def side_by_side(run: Path, windows: list, rate: float) -> dict:
+    """Tick compute p99 and missed deadlines (timing.csv) in the windows with a page
+    streaming and in the as long windows just before each, without one."""
+    import numpy as np
+    t = np.loadtxt(run / "timing.csv", delimiter=",", skiprows=1, ndmin=2)
+    tick, deadline, compute = t[:, 0], t[:, 1], t[:, 4]
+    skipped = np.diff(deadline, prepend=deadline[0] - 1) - 1   # deadlines skipped before a tick
+    out = {}
+    for name, spans in (("page", windows), ("none", [(a - (b - a), a) for a, b in windows])):
+        sel = np.zeros(len(tick), bool)
+        for a, b in spans:
+            sel |= (tick >= a) & (tick < b)
+        out[name] = {"ticks": int(sel.sum()), "compute_p50_us": float(np.percentile(compute[sel], 50)),
+                     "compute_p99_us": float(np.percentile(compute[sel], 99)),
+                     "missed": int(skipped[sel].sum())}
+    out["p99_ratio"] = out["page"]["compute_p99_us"] / out["none"]["compute_p99_us"]
+    return out
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--out", type=Path, required=True)
@@ -229,6 +248,12 @@ def main() -> int:
         listener.start()
         r = measure(a.out, listener, a.measure, a.window)
         listener.stop()
+        r["side_by_side"] = side_by_side(a.out / "run", r["windows"], 1000.0)
+        import numpy as np
+        lat = np.array(r["estop_ms"])
+        r["estop"] = {"n": len(lat), "median_ms": float(np.median(lat)),
+                      "p99_ms": float(np.percentile(lat, 99)), "max_ms": float(lat.max())}
+        print(json.dumps({k: r[k] for k in ("side_by_side", "estop")}, indent=1))
         a.json.write_text(json.dumps(r, indent=1))
         return 0
     profile = host_profile(a.out, a.rate, 50)
