@@ -168,9 +168,16 @@ class _Udp(asyncio.DatagramProtocol):
 def build_app(console: Console) -> web.Application:
     @web.middleware
     async def token_check(request, handler):
-        if console.token is not None and request.query.get("token") != console.token:
-            raise web.HTTPForbidden(text="hil console: this address needs the token printed at start")
-        return await handler(request)
+        if console.token is None:
+            return await handler(request)
+        if request.query.get("token") == console.token:   # the URL printed at start
+            response = await handler(request)
+            if not isinstance(response, web.WebSocketResponse):
+                response.set_cookie("hil_console", console.token, httponly=True, samesite="Strict")
+            return response
+        if request.cookies.get("hil_console") == console.token:   # the page's own requests
+            return await handler(request)
+        raise web.HTTPForbidden(text="hil console: this address needs the token printed at start")
 
     async def index(request):
         return web.FileResponse(STATIC / "index.html")
