@@ -30,9 +30,12 @@ class SilResult:
 def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int = 0,
             recorder: FrameRecorder | None = None,
             progress: Callable[[float], None] | None = None,
-            inputs: dict[int, tuple[Input, ...]] | None = None) -> SilResult:
+            inputs: dict[int, tuple[Input, ...]] | None = None, console=None,
+            pace: Callable[[], object] | None = None) -> SilResult:
     """Step host and emulator until the host is SAFE/FAULT (or ``max_ticks``); ``inputs``:
-    tick → the host's inputs at that tick (an operator's stop, scripted)."""
+    tick → the host's inputs at that tick (an operator's stop, scripted); ``pace`` waits for
+    each tick's deadline (real time, for the console); ``console`` (hil.console.link.HostLink)
+    adds the operator's inputs at each tick and gets the snapshots."""
     every = host.s.signals_every
     table = SignalTable(HOST_COLUMNS, max_ticks // every + 2)
     in_flight: deque[list] = deque([[]] * extra_delay)   # feedback on its way to the host
@@ -45,7 +48,14 @@ def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int
             for m in to_host:
                 m.timestamp = k * dt
                 recorder.write(m, is_rx=True)
-        out = host.step(k, to_host, inputs.get(k, ()) if inputs else ())
+        if pace is not None:
+            pace()
+        tick_inputs = inputs.get(k, ()) if inputs else ()
+        if console is not None:
+            tick_inputs += console.drain()
+        out = host.step(k, to_host, tick_inputs)
+        if console is not None:
+            console.after_tick(k, host, 0.0, 0, 0)
         if out.row is not None:
             table.append(out.row)
             if progress is not None and k % (every * 500) == 0:

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import argparse
 import time
+from contextlib import nullcontext
 from pathlib import Path
 
 from hil.bench.emulator import Emulator
 from hil.cli import add_session_arguments
+from hil.console.launch import add_console_arguments, console_from_args
+from hil.errors import ConfigError
+from hil.host.scheduler import Scheduler
 from hil.compare import compare, reference_run
 from hil.figures import overlay_figure, time_figures
 from hil.host.tick import HostTick
@@ -35,6 +39,9 @@ def add_parser(sub) -> None:
     p.add_argument("--trace", action="store_true", help="also write frames.blf")
     p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/sil-CYCLE)")
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the ticks at the host's rate (to watch and steer with --console)")
+    add_console_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -74,11 +81,17 @@ def sil_run(session, args, out):
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
     limit = int((host.duration + 30.0) / settings.dt)
     recorder = FrameRecorder(out / "frames.blf") if args.trace else None
+    if args.console and not args.realtime:
+        raise ConfigError("command line", "--console", "needs --realtime (a lockstep run "
+                                                       "outruns any page)")
+    pace = Scheduler(1.0 / settings.dt, spin=False).wait_next if args.realtime else None
     t0 = time.perf_counter()
     try:
-        with progress_bar(f"sil {session.cycle.name}", host.duration) as update:
+        with progress_bar(f"sil {session.cycle.name}", host.duration) as update, \
+                (console_from_args(args, out, "virtual:sil", True) if args.realtime
+                 else nullcontext()) as console:
             result = run_sil(host, emulator, limit, extra_delay=args.delay, recorder=recorder,
-                             progress=update)
+                             progress=update, console=console, pace=pace)
     finally:
         if recorder is not None:
             recorder.close()

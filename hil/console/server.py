@@ -140,13 +140,15 @@ class Console:
         return ""
 
     def estop(self) -> None:
+        # the host first (a datagram, microseconds), so that it takes the ESTOP as the
+        # operator's before the controllers' ESTOP state reaches it; then the bus
+        self.to_host({"op": "estop", "text": "console"})
         if self.bus is not None:
             try:
                 self.bus.send(self.drivers.estop("OPERATOR"))
                 self.estops.append(time.time())
             except Exception as exc:   # the host's ESTOP still goes below
                 print(f"hil console: ESTOP on the bus failed: {exc}", file=sys.stderr)
-        self.to_host({"op": "estop", "text": "console"})
 
 
 def _number(value, what: str, lo: float, hi: float, unit: str) -> str:

@@ -94,7 +94,7 @@ class HostTick:
         self._throttle: float | None = None
         self._w_manual: float | None = None
         self._mask = 0
-        self._estop = False
+        self._estop = self._estopped = False
         self._operator_frames: list[can.Message] = []   # the operator's injections, to send
 
     # -----------------------------------------------------------------------------------------
@@ -135,9 +135,9 @@ class HostTick:
         # tl_request, finite
         obs = Observation(
             d_age is not None, _fresh_age(d_age, d.answered_tick, k),
-            d_state in _HEALTHY_DRIVE or d_state is None,
+            d_state in _HEALTHY_DRIVE or d_state is None or self._estopped and d_state == "ESTOP",
             l_age is not None, _fresh_age(l_age, ld.answered_tick, k),
-            l_state in _HEALTHY_DRIVE or l_state is None,
+            l_state in _HEALTHY_DRIVE or l_state is None or self._estopped and l_state == "ESTOP",
             omega, wanted if running else 0.0, finite)
         dec = self.supervisor.step(k, obs, inputs)
         mode = dec.mode
@@ -225,7 +225,8 @@ class HostTick:
         kind, v, running = i.kind, i.value, self._mode == _RUN
         c = self.s.console
         if kind is Kind.ESTOP:
-            self._estop = True
+            # the console's ESTOP also went on the bus: a controller in ESTOP is obeying it
+            self._estop = self._estopped = True
         elif kind is Kind.THROTTLE:
             if v is None:
                 if self._throttle is not None:

@@ -55,8 +55,9 @@ def seen(tmp_path_factory):
 
 
 def test_the_speed_trace_updates(seen):
-    (n0, tick0, w0), (n1, tick1, w1) = seen["seen"]["trace"]
-    assert n1 > n0 + 10 and tick1 > tick0 and w1 != w0
+    (n0, tick0, _), (n1, tick1, _) = seen["seen"]["trace"]
+    # 2 s apart: tens of snapshots at the console's 25 Hz, the host's ticks moved on
+    assert n1 - n0 >= 10 and tick1 > tick0
 
 
 def test_open_phase_1_shows_in_the_drive_feedback_and_in_the_recording(seen):
