@@ -80,7 +80,8 @@ def test_a_watchers_control_is_refused_with_its_reason(seen):
 
 def test_estop_goes_on_the_bus_and_the_run_ends_safe(seen):
     frames = seen["seen"]["estop_frames"]
-    assert frames, "no ESTOP frame on the bus"
+    # two: the console process's own, then the host's at the tick it took the ESTOP
+    assert len(frames) == 2, frames
     estop = DBC.get_message_by_name("ESTOP")
     assert str(estop.decode(bytes.fromhex(frames[0][1]))["Reason"]) == "OPERATOR"
     s = seen["summary"]
