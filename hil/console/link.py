@@ -20,6 +20,7 @@ import struct
 
 from hil.host.inputs import Input, Kind
 from hil.host.reasons import Reason
+from hil.host.supervisor import Mode
 from hil.units import m_s_to_kt, rad_s_to_rpm
 
 DRAIN_MAX = 8          # datagrams read per tick at most: a flooding client cannot stall the tick
@@ -128,14 +129,13 @@ class HostLink:
         omega = dv.get("speed", 0.0)
         vs = host.vs
         tp, qp, rt, _ = host.plant.forces(omega, vs)
-        rt *= host._sea_margin
+        rt *= host.live["sea_margin"]
         k = host.s.emulation.k
         nan = math.nan
         da, la = d.drive.age(n), d.load.age(n)
-        t_cycle = host._t0 + (n - host._k0) * host.s.dt * host._time_scale \
-            if host.k_run is not None else 0.0
-        w_ref = host.cycle.reference(t_cycle) if int(host.mode) == 2 else 0.0
-        manual = host._w_manual
+        t_cycle = host.cycle_time(n)
+        manual = host.manual_ref
+        w_ref = host.cycle.reference(t_cycle) if host.mode is Mode.RUN else 0.0
         self.seq = (self.seq + 1) & 0xFFFF
         return SNAPSHOT.pack(
             MAGIC, self.seq, t_cycle, n, int(host.mode), rad_s_to_rpm(w_ref), rad_s_to_rpm(omega),
@@ -144,7 +144,7 @@ class HostLink:
             dv.get("iq_main", nan), dv.get("iq_sec", nan), dv.get("open_phase_mask", nan),
             dv.get("ftc_active", nan), nan if da is None else da, nan if la is None else la,
             missed, self._compute_max, drained,
-            nan if manual is None or manual != manual else rad_s_to_rpm(manual))
+            nan if manual is None else rad_s_to_rpm(manual))
 
     def _slow(self, host) -> bytes:
         events = host.events[self._events_sent:][-50:]
@@ -153,9 +153,7 @@ class HostLink:
         return json.dumps({
             "slow": 1, "reason": host.reason, "mode": host.mode.name, "events": events,
             "frames": frames, "dropped": self.dropped, "refused": self.refused,
-            "live": {"sea_margin": host._sea_margin, "time_scale": host._time_scale,
-                     "derivative_tau_s": host.s.emulation.derivative_tau},
-            "ftc": host._ftc}).encode()
+            "live": host.live, "ftc": host.ftc}).encode()
 
     def close(self) -> None:
         self.sock.close()

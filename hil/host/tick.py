@@ -349,6 +349,28 @@ class HostTick:
                               else math.inf)
 
     # -----------------------------------------------------------------------------------------
+    def cycle_time(self, k: int) -> float:
+        """The cycle's clock at tick ``k`` as step() reckons it (0 before RUN)."""
+        if self.k_run is None:
+            return 0.0
+        return self._t0 + (k - self._k0) * self.s.dt * self._time_scale
+
+    @property
+    def manual_ref(self) -> float | None:
+        """The manual throttle's reference, rad/s (None: the cycle's)."""
+        w = self._w_manual
+        return None if w is None or w != w else w
+
+    @property
+    def live(self) -> dict:
+        """The live parameters' values now (hil.host.config.LIVE_PARAMETERS)."""
+        return {"sea_margin": self._sea_margin, "time_scale": self._time_scale,
+                "derivative_tau_s": self.s.emulation.derivative_tau}
+
+    @property
+    def ftc(self) -> bool:
+        return self._ftc
+
     @property
     def mode(self) -> Mode:
         return self._mode

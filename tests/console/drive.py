@@ -27,6 +27,7 @@ CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 ESTOP_ID = 0x10
+THROTTLE_RPM = 100
 
 
 def host_profile(out: Path, rate: float, link_timeout: int) -> Path:
@@ -118,15 +119,17 @@ def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> 
         page.click("#open-1")
         seen["open_ack"] = wait_for(page, "window.hil.acks.includes('phase')", 5)
         seen["open_mask"] = wait_for(page, "window.hil.last.open_mask === 1 && window.hil.last.open_mask", 10)
-        # the throttle moves the shaft: 300 rpm, well away from the cycle's 560-700 rpm
-        page.evaluate("document.getElementById('thr').value = 300")
+        # the throttle moves the shaft: to 100 rpm once the cycle asks 250 and more (rising)
+        wait_for(page, "window.hil.last.omega_ref_rpm >= 250", 20)
+        page.evaluate(f"document.getElementById('thr').value = {THROTTLE_RPM}")
         page.click("#thr-take")
         t0 = time.time()
-        wait_for(page, "window.hil.last.manual_rpm <= 301 && Math.abs(window.hil.last.omega_rpm - 300) < 25", 15)
+        wait_for(page, f"window.hil.last.manual_rpm <= {THROTTLE_RPM + 1} && "
+                       f"Math.abs(window.hil.last.omega_rpm - {THROTTLE_RPM}) < 25", 15)
         seen["throttle"] = {"after_s": time.time() - t0,
                             "omega_rpm": page.evaluate("window.hil.last.omega_rpm"),
                             "cycle_ref_rpm": page.evaluate("window.hil.last.omega_ref_rpm")}
-        page.fill("#mark-text", "throttle at 300 rpm")
+        page.fill("#mark-text", f"throttle at {THROTTLE_RPM} rpm")
         page.click("#mark")
         # a watcher's control is refused with its reason
         watcher.click("#thr-take")

@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 NETNS = ROOT / "tools" / "netns"
 DBC = cantools.database.load_file(str(ROOT / "drivers" / "bench.dbc"))
 
+THROTTLE_RPM = 100                     # drive.py's target, once the cycle asks 250 rpm and more
 pytestmark = pytest.mark.slow
 
 
@@ -69,7 +70,7 @@ def test_open_phase_1_shows_in_the_drive_feedback_and_in_the_recording(seen):
 
 def test_the_throttle_moves_the_shaft_away_from_the_cycle(seen):
     t = seen["seen"]["throttle"]
-    assert abs(t["omega_rpm"] - 300) < 25 and t["cycle_ref_rpm"] - 300 > 50
+    assert abs(t["omega_rpm"] - THROTTLE_RPM) < 25 and t["cycle_ref_rpm"] - THROTTLE_RPM > 100
 
 
 def test_a_watchers_control_is_refused_with_its_reason(seen):
