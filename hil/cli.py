@@ -26,6 +26,7 @@ COMMANDS = (
     "bench",
     "replay",
     "monitor",
+    "console",
     "report",
     "propeller",
     "resistance",

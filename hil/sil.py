@@ -32,10 +32,13 @@ def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int
             recorder: FrameRecorder | None = None,
             progress: Callable[[float], None] | None = None,
             inputs: dict[int, tuple[Input, ...]] | None = None,
-            signals: OperatorSignals | None = None) -> SilResult:
+            signals: OperatorSignals | None = None, console=None,
+            pace: Callable[[], object] | None = None) -> SilResult:
     """Step host and emulator until the host is SAFE/FAULT (or ``max_ticks``); ``inputs``:
     tick → the host's inputs at that tick (an operator's stop, scripted); ``signals``: the
-    operator's SIGINT/SIGTERM, taken at each tick boundary as ``hil run`` takes them."""
+    operator's SIGINT/SIGTERM, taken at each tick boundary as ``hil run`` takes them; ``pace``
+    waits for each tick's deadline (real time, for the console); ``console``
+    (hil.console.link.HostLink) adds the operator's inputs at each tick and gets the snapshots."""
     every = host.s.signals_every
     table = SignalTable(HOST_COLUMNS, max_ticks // every + 2)
     in_flight: deque[list] = deque([[]] * extra_delay)   # feedback on its way to the host
@@ -48,10 +51,16 @@ def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int
             for m in to_host:
                 m.timestamp = k * dt
                 recorder.write(m, is_rx=True)
+        if pace is not None:
+            pace()
         now = inputs.get(k, ()) if inputs else ()
         if signals is not None:
             now = (*now, *signals.take())
+        if console is not None:
+            now += console.drain()
         out = host.step(k, to_host, now)
+        if console is not None:
+            console.after_tick(k, host, 0.0, 0, 0)
         if out.row is not None:
             table.append(out.row)
             if progress is not None and k % (every * 500) == 0:

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from hil.cli import duration_s
+from hil.console.launch import add_console_arguments
 from hil.demo import run_demo
 from hil.rundir import add_out_arguments, run_folder
 from hil.session import open_session
@@ -25,13 +26,14 @@ def add_parser(sub) -> None:
     p.add_argument("--duration", type=duration_s, default=None, help="stop after this many seconds")
     add_out_arguments(p, "demo")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling")
-    p.set_defaults(func=run)
+    add_console_arguments(p)
+    p.set_defaults(func=run, host="host")
 
 
 def run(args) -> int:
     session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
     out = run_folder(args.out, "demo", session.cycle.name, args.overwrite)
-    code, summary = run_demo(session, out, realtime=not args.no_rt)
+    code, summary = run_demo(session, out, realtime=not args.no_rt, console_args=args)
     if code:
         print(f"hil: demo ended {summary['final_mode']}: {summary['reason'] or summary['error']}",
               file=sys.stderr)

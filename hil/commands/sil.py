@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import argparse
 import time
+from contextlib import nullcontext
+from pathlib import Path
 
 from hil.bench.emulator import Emulator
 from hil.cli import add_session_arguments, number
+from hil.console.launch import add_console_arguments, console_from_args
+from hil.errors import ConfigError
+from hil.host.scheduler import Scheduler
 from hil.compare import compare, reference_run
 from hil.figures import overlay_figure, time_figures
 from hil.host.tick import HostTick
@@ -37,6 +42,9 @@ def add_parser(sub) -> None:
     p.add_argument("--trace", action="store_true", help="also write frames.blf")
     add_out_arguments(p, "sil")
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the ticks at the host's rate (to watch and steer with --console)")
+    add_console_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -78,12 +86,18 @@ def sil_run(session, args, out):
     limit = (s.start_timeout_ticks + s.settle_ticks + s.arm_ticks + s.stop_timeout_ticks
              + int(host.duration / settings.dt) + 100)
     recorder = FrameRecorder(out / "frames.blf") if args.trace else None
+    if args.console and not args.realtime:
+        raise ConfigError("command line", "--console", "needs --realtime (a lockstep run "
+                                                       "outruns any page)")
+    pace = Scheduler(1.0 / settings.dt, spin=False).wait_next if args.realtime else None
     t0 = time.perf_counter()
     try:
         with OperatorSignals() as signals, \
-                progress_bar(f"sil {session.cycle.name}", host.duration) as update:
+                progress_bar(f"sil {session.cycle.name}", host.duration) as update, \
+                (console_from_args(args, out, "virtual:sil", True) if args.realtime
+                 else nullcontext()) as console:
             result = run_sil(host, emulator, limit, extra_delay=args.delay, recorder=recorder,
-                             progress=update, signals=signals)
+                             progress=update, signals=signals, console=console, pace=pace)
     finally:
         if recorder is not None:
             recorder.close()

@@ -69,12 +69,13 @@ class RunResult:
 class HostRuntime:
     def __init__(self, host: HostTick, bus: can.BusABC, out: Path, frames_format: str = "blf",
                  realtime: bool = True, cpu: int | None = None, dma_latency: bool = False,
-                 status=None, peer=None):
+                 status=None, peer=None, console=None):
         self.host, self.bus, self.out = host, bus, out
         self.frames_path = out / f"frames.{frames_format}"
         self.realtime, self.cpu, self.dma_latency = realtime, cpu, dma_latency
         self.status = status          # callable(host, counts, n) every ~0.25 s, or None
         self.peer = peer              # callable(n) after each tick's sends: an in-process bus peer
+        self.console = console        # hil.console.link.HostLink: operator inputs and snapshots
         self.counts = RunCounts()
         self.signals = OperatorSignals()   # the next tick's inputs: signals, failures seen
 
@@ -96,6 +97,10 @@ class HostRuntime:
         status_every = max(1, int(0.25 / host.s.dt))
         n = 0
         done_at = None
+        console = self.console
+        compute_us = 0.0
+        if console is not None:
+            console.start(host.s.dt)
         try:
             # what waits on the bus before the first tick (a babbler's backlog since the bus
             # opened) is taken now, outside any deadline: classified as tick 0's drain would
@@ -108,7 +113,10 @@ class HostRuntime:
                 k, late = sched.wait_next()
                 t_wake = time.monotonic_ns()
                 frames = self._drain()
-                out = host.step(n, frames, self.signals.take())
+                inputs = self.signals.take()
+                if console is not None:       # the operator's, drained at the tick boundary
+                    inputs += console.drain()
+                out = host.step(n, frames, inputs)
                 sent = [m for m in out.frames if self._send(m)]
                 t_out = time.monotonic_ns()
                 response.add(t_out - t_wake)
@@ -122,8 +130,10 @@ class HostRuntime:
                     self.peer(n)
                 if out.row is not None:
                     signals_csv.write(out.row)
-                timing_csv.write((n, k, late / 1e3, (t_out - t_wake) / 1e3,
-                                  (time.monotonic_ns() - t_wake) / 1e3))
+                if console is not None:     # the last tick's compute: this one's counts it
+                    console.after_tick(n, host, compute_us, sched.missed, counts.drained)
+                compute_us = (time.monotonic_ns() - t_wake) / 1e3
+                timing_csv.write((n, k, late / 1e3, (t_out - t_wake) / 1e3, compute_us))
                 n += 1
                 counts.ticks = n
                 if n % flush_every == 0:
@@ -215,7 +225,10 @@ class HostRuntime:
         """Never leave a torque command standing: the host's last tick, stepped with LEAVE
         (a disabled command, ESTOP if failed), and the same frames without it if it raises."""
         try:
-            frames = self.host.step(n, (), (*self.signals.take(), tick_inputs.LEAVE)).frames
+            last = self.signals.take()
+            if self.console is not None:
+                last += self.console.drain()
+            frames = self.host.step(n, (), (*last, tick_inputs.LEAVE)).frames
         except Exception:  # the host itself broke (an aborted run's exception goes on)
             drivers = self.host.drivers
             frames = [drivers.command(n, 0.0, 0.0, False, False, False), drivers.estop("SHUTDOWN")]
