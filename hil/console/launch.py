@@ -44,7 +44,11 @@ def console_for_run(out: Path, *, bus: str, inject: bool, host_profile: str, ser
     link = HostLink()
     info = {"host_port": link.port, "bus": bus, "inject": inject,
             "host_profile": str(resolve(host_profile, "")), "pid": os.getpid()}
-    (out / INFO).write_text(json.dumps(info, indent=1) + "\n", encoding="utf-8")
+    try:
+        (out / INFO).write_text(json.dumps(info, indent=1) + "\n", encoding="utf-8")
+    except OSError as exc:
+        link.close()
+        raise ConfigError(out, "--out", f"cannot write the run directory: {exc.strerror or exc}") from None
     proc = start_server(out, bind, port) if serve else None
     try:
         yield link
