@@ -1,7 +1,9 @@
 """The ``hil`` command. Each subcommand is a module ``hil.commands.<name>`` exposing
 ``add_parser(subparsers)``, which registers its parser and sets ``func(args) -> int``.
 
-The list below is the order ``hil --help`` shows; a user's mistake prints one line
+COMMANDS below lists them with their one-line help, in the order ``hil --help`` shows; only
+the module of the command being run is imported (``hil --help`` imports none), so a command's
+module keeps its top-level imports light. A user's mistake prints one line
 ``hil: <file>: <key>: <what is wrong>`` and exits 2 (``--debug`` shows the traceback).
 """
 
@@ -18,20 +20,21 @@ from hil import __version__
 from hil.config import bounds, check_number
 from hil.errors import ConfigError, HilError
 
-COMMANDS = (
-    "demo",
-    "simulate",
-    "sil",
-    "run",
-    "bench",
-    "replay",
-    "monitor",
-    "report",
-    "propeller",
-    "resistance",
-    "busload",
-    "lab",
-)
+#: name -> one-line help; adding a command is one line here and its module hil.commands.<name>
+COMMANDS = {
+    "demo": "emulator + real-time host on one bus: maneuver with a phase fault",
+    "simulate": "full-scale reference simulation of the ship (§IV)",
+    "sil": "host + software bench in lockstep, no bus (software in the loop)",
+    "run": "real-time host over CAN against a bench or the emulator",
+    "bench": "run the software bench emulator (drive + DC load + shaft) on a bus",
+    "replay": "replay a logged CAN trace: check, play, live, export",
+    "monitor": "live decoded view of the bench traffic",
+    "report": "HTML report of a run directory (figures, timing, frames, events)",
+    "propeller": "open-water curves of the B-series propeller (Fig. 3) as CSV",
+    "resistance": "hull resistance Rt and effective power against speed (Fig. 4)",
+    "busload": "worst-case CAN bus load of the bench schedule",
+    "lab": "run a study, benchmark or self-check (hil.lab)",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,7 +44,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of ``hil``, with the full parser of ``command`` only (its module imported);
+    every other command is its name and help, enough for ``hil --help`` and for choosing."""
     parser = _Parser(
         prog="hil",
         description="Hardware-in-the-Loop runtime for an electric naval propulsion system "
@@ -50,19 +55,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"hil.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"hil.commands.{name}":
-                continue  # not built yet
-            raise
-        module.add_parser(sub)
+    for name, summary in COMMANDS.items():
+        if name == command:
+            importlib.import_module(f"hil.commands.{name}").add_parser(sub)
+        else:
+            sub.add_parser(name, help=summary)
     return parser
 
 
+def _command(argv: list[str]) -> str | None:
+    """The command named in ``argv``: its first word that is not an option of ``hil`` itself."""
+    return next((word for word in argv if not word.startswith("-")), None)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(_command(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # a bad argument (its line is printed), --help, --version

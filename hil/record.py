@@ -11,8 +11,6 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-import can
-
 from hil.errors import ConfigError
 
 FRAME_FORMATS = ("blf", "asc", "log")
@@ -30,6 +28,8 @@ class FrameRecorder:
         if suffix not in FRAME_FORMATS:
             raise ConfigError(path, None, f"unknown frame log format {suffix!r} "
                                           f"(expected one of: {', '.join(FRAME_FORMATS)})")
+        import can  # here, not at the top: FRAME_FORMATS is read by `hil run --help`
+
         self.path = path
         self._writer = can.Logger(str(path), **(BLF_WRITER_OPTIONS if suffix == "blf" else {}))
         self.count = 0

@@ -24,7 +24,7 @@ MAX_WATCHDOG_MS = 1000.0
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "bench", help="run the software bench emulator (drive + DC load + shaft) on a bus",
+        "bench",
         description="Stand in for the bench's drive controller and DC-load controller: answer "
                     "every HOST_CMD with DRIVE_FB/LOAD_FB (DRIVE_FB2 every 10th) from the bench "
                     "model, obey ESTOP, zero torque when the commands stop.",

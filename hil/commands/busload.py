@@ -11,7 +11,7 @@ from hil.host.config import HostFile
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "busload", help="worst-case CAN bus load of the bench schedule",
+        "busload",
         description="Compute the worst-case load (bit stuffing included) of the cyclic frames of "
                     "drivers/bench.dbc at a host tick rate and bit rate; exit 2 above the limit.",
         epilog="example: hil busload --rate 1000 --bitrate 1000000   (about 42 %)",

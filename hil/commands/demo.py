@@ -7,13 +7,11 @@ import sys
 from pathlib import Path
 
 from hil.cli import duration_s
-from hil.demo import run_demo
-from hil.session import open_session
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "demo", help="emulator + real-time host on one bus: maneuver with a phase fault",
+        "demo",
         description="Start the bench emulator and the host on socketcan:vcan0 (or an in-process "
                     "virtual bus), run maneuver_120s with phase 1 opening and the drive "
                     "reconfiguring, and write a run directory with figures against the reference.",
@@ -29,6 +27,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: `hil demo --help` should not pay for them (python-can, numpy)
+    from hil.demo import run_demo
+    from hil.session import open_session
+
     session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
     code, summary = run_demo(session, args.out, realtime=not args.no_rt)
     if code:

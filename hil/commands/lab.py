@@ -24,7 +24,7 @@ def lab_modules() -> list[str]:
 def add_parser(subparsers) -> None:
     names = lab_modules()
     p = subparsers.add_parser(
-        "lab", help="run a study, benchmark or self-check (hil.lab)",
+        "lab",
         description="Run one module of hil.lab with the arguments that follow its name, as "
                     "`python -m hil.lab.NAME ARGS...` does; `hil lab NAME --help` shows its own.",
         epilog="example: hil lab bench_codec --repeat 5 --number 500")

@@ -6,18 +6,12 @@ import argparse
 import sys
 import time
 
-from rich.console import Console
-from rich.live import Live
-from rich.table import Table
-
-from drivers.bus import open_bus, parse_spec
 from hil.cli import add_bus_argument, duration_s
-from hil.monitor import TrafficView
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "monitor", help="live decoded view of the bench traffic",
+        "monitor",
         description="Decode every bench frame with the DBC: latest values, frame rates, "
                     "bad-frame counts by class and bus load. Listen-only: sends nothing.",
         epilog="example: hil monitor --bus socketcan:vcan0",
@@ -29,6 +23,8 @@ def add_parser(sub) -> None:
 
 
 def table(view: TrafficView, now: float) -> Table:
+    from rich.table import Table
+
     t = Table(title=f"bench traffic — {view.frames:,} frames, bus load {100 * view.bus_load(now):.1f} %",
               expand=True)
     for col in ("frame", "Hz", "bad", "latest good values (DBC units)"):
@@ -41,6 +37,13 @@ def table(view: TrafficView, now: float) -> Table:
 
 
 def run(args) -> int:
+    # imported here, not at the top: `hil monitor --help` should not pay for them
+    from rich.console import Console
+    from rich.live import Live
+
+    from drivers.bus import open_bus, parse_spec
+    from hil.monitor import TrafficView
+
     bitrate = parse_spec(args.bus)[2] if args.bus else None
     view = TrafficView(bitrate)
     console = Console(stderr=False)

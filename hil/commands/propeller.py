@@ -16,7 +16,7 @@ from hil.ship.propeller import PropellerParams
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "propeller", help="open-water curves of the B-series propeller (Fig. 3) as CSV",
+        "propeller",
         description="Print J,KT,KQ,eta0 of the ship profile's Wageningen B-series propeller "
                     "from J = 0 to the zero-thrust J; --z/--pd/--ae override the profile.",
         epilog="example: hil propeller --pd 1.0 --plot fig3.png > open_water.csv",

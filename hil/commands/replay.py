@@ -7,7 +7,6 @@ import argparse
 from pathlib import Path
 
 from hil.cli import number
-from hil.replay.progress import trace_progress
 
 # a thousandth to a thousand times the recorded pace
 playback_speed = number(ge=0.001, le=1000)
@@ -24,7 +23,7 @@ exit status: check 0 identical, 1 different, 3 incomplete trace, 4 the trace can
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("replay", help="replay a logged CAN trace: check, play, live, export",
+    p = sub.add_parser("replay",
                        description=__doc__, epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     verbs = p.add_subparsers(dest="verb", metavar="VERB", required=True)
@@ -109,6 +108,8 @@ def _play_args(p) -> None:
 
 
 def _progress(label: str, trace: Path):
+    from hil.replay.progress import trace_progress  # rich: only for a replay that runs
+
     size = trace.stat().st_size if trace.is_file() else 0
     return trace_progress(label, size)
 

@@ -6,12 +6,11 @@ import argparse
 from pathlib import Path
 
 from hil.errors import ConfigError
-from hil.report import write_report
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "report", help="HTML report of a run directory (figures, timing, frames, events)",
+        "report",
         description="Write one self-contained HTML page (figures embedded, no network) from a run "
                     "directory of hil simulate, sil, run or demo: what ran and how it ended, the "
                     "paper-style figures, the emulated-vs-reference overlay, timing histograms, "
@@ -28,6 +27,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from hil.report import write_report  # matplotlib: only for a report that is written
+
     try:
         out = write_report(args.run_dir, args.out, reference=not args.no_reference)
     except (TypeError, AttributeError, KeyError, IndexError, ValueError) as exc:

@@ -13,7 +13,7 @@ from hil.ship.profile import load_ship
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "resistance", help="hull resistance Rt and effective power against speed (Fig. 4)",
+        "resistance",
         description="Print speed_kt,rt_N,pe_W of the ship profile's hull from 0 to --max-kt.",
         epilog="example: hil resistance --max-kt 12 --plot fig4.png > resistance.csv",
         formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -6,18 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from drivers.bus import open_bus, parse_spec
-from drivers.host import HostDrivers
 from hil.cli import add_bus_argument, add_session_arguments, cpu_index, load_fraction
 from hil.record import FRAME_FORMATS
-from hil.runner import host_receive_ids, run_host
-from hil.report import write_report
-from hil.session import open_session
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "run", help="real-time host over CAN against a bench or the emulator",
+        "run",
         description="Run the navigation cycle in real time: each tick, read the drive and load "
                     "feedback, step the ship model, compute the eq. 39 load torque and send "
                     "HOST_CMD. Writes frames, signals.csv, timing.csv, manifest.json, summary.json.",
@@ -40,6 +35,13 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: `hil run --help` should not pay for them (python-can, numpy)
+    from drivers.bus import open_bus, parse_spec
+    from drivers.host import HostDrivers
+    from hil.report import write_report
+    from hil.runner import host_receive_ids, run_host
+    from hil.session import open_session
+
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration)
     out = args.out or Path("runs") / f"run-{session.cycle.name}"

@@ -6,25 +6,13 @@ import argparse
 import time
 from pathlib import Path
 
-from hil.bench.emulator import Emulator
 from hil.cli import add_session_arguments, number
-from hil.compare import compare, reference_run
 from hil.errors import HilError
-from hil.figures import overlay_figure, time_figures
-from hil.host.supervisor import Mode
-from hil.host.tick import HostTick
-from hil.manifest import manifest, trace_record
-from hil.progress import progress_bar
-from hil.record import FrameRecorder
-from hil.results import run_directory, write_json
-from hil.session import open_session
-from hil.report import write_report
-from hil.sil import run_sil
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "sil", help="host + software bench in lockstep, no bus (software in the loop)",
+        "sil",
         description="Close the host tick (ship model + eq. 39) and the bench emulator (5-phase "
                     "drive, DC load, shaft) in one process, frame by frame through the codec; "
                     "compare the emulated shaft with the full-scale reference simulation.",
@@ -41,6 +29,12 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: `hil sil --help` should not pay for them
+    from hil.host.supervisor import Mode
+    from hil.report import write_report
+    from hil.results import run_directory
+    from hil.session import open_session
+
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration, args.mechanical)
     out = args.out or Path("runs") / f"sil-{session.cycle.name}"
@@ -67,6 +61,14 @@ def run(args) -> int:
 
 
 def sil_run(session, args, out):
+    # imported here, not at the top: `hil sil --help` should not pay for them
+    from hil.bench.emulator import Emulator
+    from hil.host.tick import HostTick
+    from hil.manifest import trace_record
+    from hil.progress import progress_bar
+    from hil.record import FrameRecorder
+    from hil.sil import run_sil
+
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
@@ -88,6 +90,12 @@ def sil_run(session, args, out):
 
 
 def write_outputs(result, session, out, wall, args, trace=None) -> dict:
+    # imported here, not at the top: `hil sil --help` should not pay for them
+    from hil.compare import compare, reference_run
+    from hil.figures import overlay_figure, time_figures
+    from hil.manifest import manifest
+    from hil.results import write_json
+
     plant, cycle, scenario, settings = session.plant, session.cycle, session.scenario, session.settings
     table = result.signals
     table.write_csv(out / "signals.csv")

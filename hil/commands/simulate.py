@@ -20,7 +20,7 @@ from hil.simulate import SimOptions, simulate
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "simulate", help="full-scale reference simulation of the ship (§IV)",
+        "simulate",
         description="Simulate the full-scale ship, propeller and speed-controlled shaft over a "
                     "navigation cycle; write signals.csv, paper-style figures and summary.json.",
         epilog="example: hil simulate --cycle danish_seine --out runs/simulate",
