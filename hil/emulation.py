@@ -66,8 +66,7 @@ class EmulationParams:
 
 
 class EmulationState(NamedTuple):
-    """Immutable like a frozen dataclass; a NamedTuple because one is built every tick and
-    costs a third as much."""
+    """The emulation between two ticks (immutable; a new one every tick)."""
     omega_prev: float = 0.0       # last measured speed (derivative estimator)
     domega_dt: float = 0.0        # last estimate
     tl: float = 0.0               # last TL reference sent
@@ -95,9 +94,9 @@ def emulation_step(p: EmulationParams, s: EmulationState, dt: float, omega: floa
     wanted = load_torque_reference(p.k, qp, p.jb, p.jt, domega, omega, p.ft, p.fb)
     step = p.tl_rate_max * dt
     tl = min(max(wanted, s.tl - step, -p.tl_max), s.tl + step, p.tl_max)
-    # not math.isclose(tl, wanted, rel_tol=0.0, abs_tol=1e-12), without its keyword call: with
-    # rel_tol 0 it is "equal, or within abs_tol" (equal covers inf == inf, as isclose does)
+    # the guard acted: the reference differs from what eq. 39 wanted by more than rounding
+    # (the equality first: inf == inf)
     acted = tl != wanted and not abs(tl - wanted) <= 1e-12
-    # positional: the fields in their order (omega_prev, domega_dt, tl, wanted, guard_ticks,
-    # primed)
-    return EmulationState(omega, domega, tl, wanted, s.guard_ticks + acted, True), tl, acted
+    state = EmulationState(omega_prev=omega, domega_dt=domega, tl=tl, wanted=wanted,
+                           guard_ticks=s.guard_ticks + acted, primed=True)
+    return state, tl, acted

@@ -34,8 +34,7 @@ class Mode(IntEnum):
     FAULT = 5
 
 
-# the modes as module names for the per-tick comparisons: in Python 3.11 each ``Mode.X`` goes
-# through EnumType.__getattr__ (~70 ns), a dozen times a tick
+# the modes as module names: the tick compares with them (hil.host.tick's note)
 _INIT, _ARMED, _RUN, _STOPPING, _SAFE, _FAULT = Mode
 _STOP, _STOP_NOW, _FAIL = Kind.STOP, Kind.STOP_NOW, Kind.FAIL
 
@@ -55,7 +54,7 @@ class SupervisorParams:
     stop_timeout_ticks: int = param(5000, ge=1, doc="STOPPING ends in SAFE after this many ticks regardless")
 
 
-@dataclass  # not frozen: one is built every tick, and frozen fields cost 3× as much to set
+@dataclass  # not frozen: one is built every tick (hil.host.tick's note)
 class Observation:
     """What the host tick saw this tick (the supervisor only reads it)."""
     drive_seen: bool
@@ -83,8 +82,12 @@ class Decision:
 
 
 # what ARMED and RUN decide never varies: built once, not on every tick (Decision is frozen)
-_ARMED_DECISION = Decision(Mode.ARMED, True, True, False, 0.0, True, False, "", Reason.NONE)
-_RUN_DECISION = Decision(Mode.RUN, True, True, True, math.inf, False, False, "", Reason.NONE)
+_ARMED_DECISION = Decision(mode=Mode.ARMED, drive_enable=True, load_enable=True,
+                           cycle_running=False, speed_ref_cap=0.0, zero_tl=True, estop=False,
+                           reason="", code=Reason.NONE)
+_RUN_DECISION = Decision(mode=Mode.RUN, drive_enable=True, load_enable=True, cycle_running=True,
+                         speed_ref_cap=math.inf, zero_tl=False, estop=False, reason="",
+                         code=Reason.NONE)
 
 
 @dataclass
@@ -209,6 +212,9 @@ class Supervisor:
         if m == _ARMED:
             return _ARMED_DECISION
         if m == _STOPPING:
-            return Decision(m, True, False, False, self._ramp_cap(k), True, False, self.reason,
-                            self.code)
-        return Decision(m, False, False, False, 0.0, True, estop, self.reason, self.code)
+            return Decision(mode=m, drive_enable=True, load_enable=False, cycle_running=False,
+                            speed_ref_cap=self._ramp_cap(k), zero_tl=True, estop=False,
+                            reason=self.reason, code=self.code)
+        return Decision(mode=m, drive_enable=False, load_enable=False, cycle_running=False,
+                        speed_ref_cap=0.0, zero_tl=True, estop=estop, reason=self.reason,
+                        code=self.code)

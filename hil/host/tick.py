@@ -7,6 +7,11 @@ tick input (hil.host.inputs) given to the same call and kept in ``inputs`` for t
 Per tick: validate and ingest the drained frames → latest good telemetry with ages → ship
 plant at the measured shaft speed → eq. 39 → safety supervisor → HOST_CMD (plus ESTOP and, for
 the emulator, BENCH_CTRL fault injection from the scenario). Nothing here reads a clock.
+
+The tick must fit in every real-time period (1 ms at 1 kHz, on a core it may share), so it is
+kept allocation-light: the modes it compares with are module names, what it builds every tick
+is a NamedTuple or a plain dataclass, and what never varies is built once
+(docs/design/realtime.md has the budget).
 """
 
 from __future__ import annotations
@@ -41,13 +46,11 @@ ESTOP_REASONS = {Reason.DRIVE_LOST: "DRIVE_LOST", Reason.OVERSPEED: "OVERSPEED",
 _CYCLE_END = (Input(Kind.STOP, Reason.CYCLE_COMPLETE, "cycle complete"),)
 _INPUT_EVENT = {Kind.STOP: "stop requested: ", Kind.STOP_NOW: "stop requested: ",
                 Kind.FAIL: "failure: "}
-# the modes step() compares with every tick, as module names (``Mode.X`` costs ~70 ns: it goes
-# through EnumType.__getattr__ in Python 3.11)
 _RUN, _STOPPING, _FAULT = Mode.RUN, Mode.STOPPING, Mode.FAULT
 _IDLE = EmulationState()          # the emulation outside the cycle (immutable: built once)
 
 
-class TickOutput(NamedTuple):      # immutable like a frozen dataclass, a third of its cost
+class TickOutput(NamedTuple):
     frames: list[can.Message]        # to send, in order
     row: tuple | None                # a signals.csv row (every ``signals_every`` ticks)
     mode: Mode
@@ -125,15 +128,12 @@ class HostTick:
             self._phases_not_planned(k, dv["open_phase_mask"] & self._unplanned)
         d_age, l_age = d.age(k), ld.age(k)
         d_state, l_state = dv.get("state"), lv.get("state")
-        # positional (a third of the keyword call's cost), in the field order of Observation:
-        # drive_seen, drive_age, drive_healthy, load_seen, load_age, load_healthy, omega,
-        # tl_request, finite
         obs = Observation(
-            d_age is not None, _fresh_age(d_age, d.answered_tick, k),
-            d_state in _HEALTHY_DRIVE or d_state is None,
-            l_age is not None, _fresh_age(l_age, ld.answered_tick, k),
-            l_state in _HEALTHY_DRIVE or l_state is None,
-            omega, wanted if running else 0.0, finite)
+            drive_seen=d_age is not None, drive_age=_fresh_age(d_age, d.answered_tick, k),
+            drive_healthy=d_state in _HEALTHY_DRIVE or d_state is None,
+            load_seen=l_age is not None, load_age=_fresh_age(l_age, ld.answered_tick, k),
+            load_healthy=l_state in _HEALTHY_DRIVE or l_state is None,
+            omega=omega, tl_request=wanted if running else 0.0, finite=finite)
         dec = self.supervisor.step(k, obs, inputs)
         mode = dec.mode
         if mode != self._mode:
