@@ -5,13 +5,19 @@ writer was never closed (a kill -9 after a flush)."""
 import can
 import pytest
 
+from drivers.dbc import load_protocol
 from hil.errors import ConfigError
 from hil.record import FRAME_FORMATS, FrameRecorder
+
+PROTOCOL = load_protocol()
+HOST_CMD, DRIVE_FB = (
+    PROTOCOL.frame("HOST_CMD").frame_id,
+    PROTOCOL.frame("DRIVE_FB").frame_id)
 
 
 def frames(n):
     for i in range(n):
-        yield can.Message(timestamp=1_700_000_000 + i * 1e-3, arbitration_id=0x080 + (i % 2) * 0x100,
+        yield can.Message(timestamp=1_700_000_000 + i * 1e-3, arbitration_id=(HOST_CMD, DRIVE_FB)[i % 2],
                           is_extended_id=False, data=bytes([i % 256, 1, 2, 3, 4, 5, 6, 7]))
 
 

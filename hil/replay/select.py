@@ -14,7 +14,8 @@ from hil.errors import ConfigError
 
 
 def parse_ids(text: str, protocol: Protocol | None = None, what: str = "--only") -> frozenset[int]:
-    """``"0x80,0x180"`` or frame names ``"HOST_CMD,DRIVE_FB"`` (names need the DBC)."""
+    """Comma-separated frame IDs (hex ``0x…`` or decimal) or frame names ``"HOST_CMD,DRIVE_FB"``
+    (names need the DBC)."""
     ids = set()
     for part in filter(None, (p.strip() for p in text.split(","))):
         try:
@@ -51,7 +52,7 @@ def parse_window(text: str) -> tuple[float, float]:
 
 
 def parse_remap(items: Iterable[str]) -> dict[int, int]:
-    """``["0x80=0x100", ...]`` → {0x80: 0x100}."""
+    """``["OLD=NEW", ...]``, each a frame ID (hex ``0x…`` or decimal) → {OLD: NEW}."""
     out = {}
     for item in items:
         old, sep, new = item.partition("=")

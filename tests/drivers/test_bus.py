@@ -10,9 +10,13 @@ import uuid
 import can
 import pytest
 
+from drivers.dbc import load_protocol
 from hil.errors import BusError
 
 from drivers.bus import open_bus, parse_spec
+
+PROTOCOL = load_protocol()
+DRIVE_FB = PROTOCOL.frame("DRIVE_FB").frame_id
 
 
 @pytest.mark.parametrize("spec,expected", [
@@ -71,7 +75,7 @@ def test_udp_multicast_refused_outside_loopback_namespace():
 
 def _exchange(rx, tx):
     tx.send(can.Message(arbitration_id=0x555, data=b"\x01", is_extended_id=False))
-    tx.send(can.Message(arbitration_id=0x180, data=b"\x02", is_extended_id=False))
+    tx.send(can.Message(arbitration_id=DRIVE_FB, data=b"\x02", is_extended_id=False))
     first = rx.recv(timeout=1.0)
     second = rx.recv(timeout=0.05)
     return first, second
@@ -79,10 +83,10 @@ def _exchange(rx, tx):
 
 def test_virtual_bus_with_receive_filter():
     channel = f"hil-test-{uuid.uuid4().hex}"
-    with open_bus(f"virtual:{channel}", receive_ids=[0x180]) as rx, \
+    with open_bus(f"virtual:{channel}", receive_ids=[DRIVE_FB]) as rx, \
             open_bus(f"virtual:{channel}") as tx:
         first, second = _exchange(rx, tx)
-    assert first.arbitration_id == 0x180 and second is None
+    assert first.arbitration_id == DRIVE_FB and second is None
 
 
 def test_no_spec_uses_python_can_configuration(monkeypatch):
@@ -90,12 +94,12 @@ def test_no_spec_uses_python_can_configuration(monkeypatch):
     monkeypatch.setenv("CAN_INTERFACE", "virtual")
     monkeypatch.setenv("CAN_CHANNEL", channel)
     with open_bus(None) as rx, open_bus(f"virtual:{channel}") as tx:
-        tx.send(can.Message(arbitration_id=0x180, data=b"\x02", is_extended_id=False))
-        assert rx.recv(timeout=1.0).arbitration_id == 0x180
+        tx.send(can.Message(arbitration_id=DRIVE_FB, data=b"\x02", is_extended_id=False))
+        assert rx.recv(timeout=1.0).arbitration_id == DRIVE_FB
 
 
 @pytest.mark.vcan
 def test_socketcan_kernel_filter(can_channel, vcan_bus):
-    with open_bus(f"socketcan:{can_channel}", receive_ids=[0x180]) as rx:
+    with open_bus(f"socketcan:{can_channel}", receive_ids=[DRIVE_FB]) as rx:
         first, second = _exchange(rx, vcan_bus)
-    assert first.arbitration_id == 0x180 and second is None
+    assert first.arbitration_id == DRIVE_FB and second is None

@@ -89,7 +89,7 @@ def test_encoder_refuses_with_frame_signal_limit_value(path, bad, pattern):
         values["SpeedRef"] = bad
     with pytest.raises(EncodeError, match=pattern) as info:
         getattr(fc, path)(values)
-    assert "0x080" in str(info.value)
+    assert f"0x{fc.frame_id:03X}" in str(info.value)   # the frame is named by its ID
 
 
 def test_counter_outside_profile1_range_is_refused():

@@ -15,6 +15,9 @@ from drivers.dbc import BENCH_DBC, load_protocol
 
 # docs/design/protocol.md frame table: ID, name, sender -> receivers, cyclic or event; plus
 # HOST_RECEIPT, protocol 2's addition: for bus recorders, no controller receives it
+# The IDs are typed here on purpose: this table is the independent check of the DBC against
+# the documented protocol. Everywhere else a frame ID is read from the DBC by name
+# (drivers.dbc.load_protocol().frame(NAME).frame_id).
 PROTOCOL_TABLE = {
     0x010: ("ESTOP", {"HOST"}, {"DRIVE", "LOAD"}, False),
     0x080: ("HOST_CMD", {"HOST"}, {"DRIVE", "LOAD"}, True),

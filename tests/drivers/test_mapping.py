@@ -25,8 +25,9 @@ def host():
 def test_command_spread_over_two_frames(host):
     db = host.mapping.protocol.database
     frames = dict(host.command_payloads(5, 50.0, -2.5, True, False, True))
-    inv = db.get_message_by_name("INV_CMD").decode(frames[0x100], decode_choices=False)
-    dcl = db.get_message_by_name("DCL_CMD").decode(frames[0x101], decode_choices=False)
+    inv_cmd, dcl_cmd = db.get_message_by_name("INV_CMD"), db.get_message_by_name("DCL_CMD")
+    inv = inv_cmd.decode(frames[inv_cmd.frame_id], decode_choices=False)
+    dcl = dcl_cmd.decode(frames[dcl_cmd.frame_id], decode_choices=False)
     assert inv["SpeedSetpoint"] == pytest.approx(50.0 * RPM, abs=0.25)  # 0.5 rpm resolution
     assert (inv["Run"], inv["FaultTolerant"], inv["Mode"]) == (1, 1, 2)
     assert dcl["TorqueSetpoint"] == pytest.approx(-2500)  # mN·m

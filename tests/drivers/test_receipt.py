@@ -11,6 +11,7 @@ from hil.errors import ConfigError
 from helpers import e2e_p01_crc
 
 PROTOCOL = load_protocol()
+DRIVE_FB, LOAD_FB = PROTOCOL.frame("DRIVE_FB").frame_id, PROTOCOL.frame("LOAD_FB").frame_id
 
 
 def crc16_ccitt_false(data: bytes) -> int:
@@ -35,11 +36,11 @@ def test_crc16_check_value():
 
 
 @pytest.mark.parametrize("msg, can_id", [
-    (can.Message(arbitration_id=0x180, data=bytes(range(8)), is_extended_id=False), 0x180),
+    (can.Message(arbitration_id=DRIVE_FB, data=bytes(range(8)), is_extended_id=False), DRIVE_FB),
     (can.Message(arbitration_id=0x1ABCDE01, data=b"\x01", is_extended_id=True),
      0x1ABCDE01 | 0x80000000),                                    # linux/can.h CAN_EFF_FLAG
-    (can.Message(arbitration_id=0x190, is_remote_frame=True, dlc=8, is_extended_id=False),
-     0x190 | 0x40000000),                                         # CAN_RTR_FLAG
+    (can.Message(arbitration_id=LOAD_FB, is_remote_frame=True, dlc=8, is_extended_id=False),
+     LOAD_FB | 0x40000000),                                       # CAN_RTR_FLAG
     (can.Message(arbitration_id=0x004, is_error_frame=True, data=bytes(8), is_extended_id=False),
      0x004 | 0x20000000),                                         # CAN_ERR_FLAG
 ])
@@ -58,8 +59,8 @@ def test_receipt_counts_every_frame_received_and_names_the_last():
     good = host.codec["DRIVE_FB"].encode({"Counter": 0, "State": 1, "TickEcho": 0,
                                           "OpenPhaseMask": 0, "FtcActive": 0, "ShaftSpeed": 0.0,
                                           "MotorTorque": 0.0})
-    received = [can.Message(arbitration_id=0x180, data=good, is_extended_id=False),
-                can.Message(arbitration_id=0x190, data=bytes(8), is_extended_id=False),
+    received = [can.Message(arbitration_id=DRIVE_FB, data=good, is_extended_id=False),
+                can.Message(arbitration_id=LOAD_FB, data=bytes(8), is_extended_id=False),
                 can.Message(arbitration_id=0x123, data=b"\x01", is_extended_id=False),
                 can.Message(is_error_frame=True, arbitration_id=0x004, data=bytes(8),
                             is_extended_id=False)]

@@ -12,6 +12,7 @@ import can
 import pytest
 
 from drivers.bus import open_bus
+from drivers.dbc import load_protocol
 from drivers.host import HostDrivers
 from hil.bench.emulator import Emulator
 from hil.bench.process import poll
@@ -19,6 +20,11 @@ from hil.host.supervisor import Mode
 from hil.replay.check import check
 from hil.runner import host_receive_ids, run_host
 from hil.session import open_session
+
+PROTOCOL = load_protocol()
+ESTOP, HOST_CMD = (
+    PROTOCOL.frame("ESTOP").frame_id,
+    PROTOCOL.frame("HOST_CMD").frame_id)
 
 
 def session(duration=1.5):
@@ -63,7 +69,7 @@ def test_a_short_run_ends_safe_with_every_tick_in_the_log(tmp_path):
     assert result.host.mode == Mode.SAFE and not result.host.failed
     assert result.host.reason == "cycle complete"
     frames = log(tmp_path)
-    cmds = [m for m in frames if m.arbitration_id == 0x080]
+    cmds = [m for m in frames if m.arbitration_id == HOST_CMD]
     # one HOST_CMD per executed tick plus the final disabled command
     assert len(cmds) == result.counts.ticks + 1
     assert summary["frame_counts"]["GOOD"] == sum(1 for m in frames if m.is_rx)
@@ -91,10 +97,10 @@ def test_emulator_killed_mid_run_is_detected_within_the_timeout(tmp_path):
     # last answer at tick dead_after-1 arrives for tick dead_after; lost when older than 3 ticks
     assert dead_after < fault_tick <= dead_after + 3 + 1
     frames = log(tmp_path)
-    assert frames[-1].arbitration_id == 0x010          # ESTOP is the last frame on the bus
+    assert frames[-1].arbitration_id == ESTOP          # ESTOP is the last frame on the bus
     last = HostDrivers().codec["ESTOP"].decode(bytes(frames[-1].data))["Reason"]
     assert last == ESTOP_REASON["SHUTDOWN"]
-    cmds = [m for m in frames if m.arbitration_id == 0x080]
+    cmds = [m for m in frames if m.arbitration_id == HOST_CMD]
     assert len(cmds) == result.counts.ticks + 1          # nothing lost from the recording
     # the last command's counter follows the one before (0..14 in the DBC): the bench takes it
     spec = HostDrivers().codec["HOST_CMD"]
@@ -142,7 +148,7 @@ def test_a_second_sigint_ends_the_ramp_at_once_and_the_run_replays(tmp_path):
     moves = [(t, text) for t, text in host.events if "→" in text]
     assert moves[-2:] == [(first + 1, "RUN → STOPPING: SIGINT"), (second + 1, "STOPPING → SAFE: SIGINT")]
     cmds = [HostDrivers().codec["HOST_CMD"].decode(bytes(m.data)) for m in log(tmp_path)
-            if m.arbitration_id == 0x080]
+            if m.arbitration_id == HOST_CMD]
     # still ramping, drive enabled, up to the tick before; disabled from that tick on
     assert cmds[second]["DriveEnable"] == 1 and cmds[second]["SpeedRef"] != 0
     assert all(c["DriveEnable"] == 0 == c["LoadEnable"] for c in cmds[second + 1:])
@@ -192,7 +198,7 @@ def test_a_backlog_waiting_before_the_first_tick_is_recorded_first_and_replays(t
     assert result.host.mode == Mode.SAFE and result.host.reason == "cycle complete"
     assert summary["frame_counts"]["IMPLAUSIBLE_ECHO"] == 300
     frames = log(tmp_path)
-    first_cmd = next(i for i, m in enumerate(frames) if m.arbitration_id == 0x080)
+    first_cmd = next(i for i, m in enumerate(frames) if m.arbitration_id == HOST_CMD)
     assert first_cmd == 300 and all(m.is_rx for m in frames[:300])
     assert result.counts.drain_limited == 0     # tick 0 did not have to take them
     assert check(tmp_path / "frames.blf").identical

@@ -19,6 +19,7 @@ import can.logconvert as logconvert
 import pytest
 
 from drivers.codec import Codec
+from drivers.dbc import load_protocol
 from hil.cli import main
 from hil.replay.check import CONFIG, MODEL, VERSION, check
 from hil.replay.ticks import GroupStats, Wire, group_ticks
@@ -26,7 +27,11 @@ from hil.replay.ticks import GroupStats, Wire, group_ticks
 from replay_helpers import (RAMP_RPM_PER_S, RAMP_START_S, frames, manifest, run_tick,
                             wire_without_receipt, write_candump)
 
-HOST_CMD = 0x080   # drivers/bench.dbc
+PROTOCOL = load_protocol()
+HOST_CMD, DRIVE_FB, LOAD_FB = (
+    PROTOCOL.frame("HOST_CMD").frame_id,
+    PROTOCOL.frame("DRIVE_FB").frame_id,
+    PROTOCOL.frame("LOAD_FB").frame_id)
 
 
 def n_commands(path) -> int:
@@ -71,8 +76,8 @@ def test_without_receipts_a_recording_is_paired_by_tick_echo(run, tmp_path):
     msgs = frames(run / "frames.blf")
     cmds = [i for i, m in enumerate(msgs) if m.arbitration_id == HOST_CMD]
     armed = next(n for n, i in enumerate(cmds) if msgs[i].data[1] >> 4 & 1) + 10
-    lost = next(i for i in range(cmds[armed], len(msgs)) if msgs[i].arbitration_id == 0x180)
-    load_fb = [i for i, m in enumerate(msgs) if m.arbitration_id == 0x190]
+    lost = next(i for i in range(cmds[armed], len(msgs)) if msgs[i].arbitration_id == DRIVE_FB)
+    load_fb = [i for i, m in enumerate(msgs) if m.arbitration_id == LOAD_FB]
     moved = load_fb[700]
     cmd_before = max(i for i in range(moved) if msgs[i].arbitration_id == HOST_CMD)
     order = [i for i in range(len(msgs)) if i not in (lost, moved)]
@@ -99,7 +104,7 @@ def test_the_hosts_own_recording_keeps_an_early_answer_where_the_host_drained_it
     # garbage with a passing CRC looks like) must stay in the drain it was recorded in — moving
     # it would make the replayed host classify it at another tick than the run did.
     msgs = frames(run / "frames.blf")
-    load_fb = [i for i, m in enumerate(msgs) if m.arbitration_id == 0x190]
+    load_fb = [i for i, m in enumerate(msgs) if m.arbitration_id == LOAD_FB]
     moved = load_fb[700]
     cmd_before = max(i for i in range(moved) if msgs[i].arbitration_id == HOST_CMD)
     order = [i for i in range(len(msgs)) if i != moved]
@@ -212,9 +217,9 @@ def test_odd_frames_are_counted_and_the_replay_goes_on(run):
            can.Message(timestamp=t, arbitration_id=0x321, data=b"\x05" * 8, is_extended_id=False),
            can.Message(timestamp=t, arbitration_id=0x123, is_remote_frame=True, dlc=8,
                        is_extended_id=False),
-           can.Message(timestamp=t, arbitration_id=0x190, is_fd=True, data=bytes(12),
+           can.Message(timestamp=t, arbitration_id=LOAD_FB, is_fd=True, data=bytes(12),
                        is_extended_id=False),
-           can.Message(timestamp=t, arbitration_id=0x180, data=bytes(8), is_extended_id=True)]
+           can.Message(timestamp=t, arbitration_id=DRIVE_FB, data=bytes(8), is_extended_id=True)]
     msgs[i:i] = odd
     msgs.append(can.Message(timestamp=msgs[-1].timestamp, is_error_frame=True))  # after the end
     msgs[1000].timestamp = 0.0                     # a timestamp back in time
@@ -265,12 +270,12 @@ def test_trace_of_another_dbc_is_one_line_exit_2(run, capsys, tmp_path):
     write_candump(tmp_path / "other.log", msgs)
     err = _one_line_exit_2(capsys, ["replay", "check", str(tmp_path / "other.log"),
                                     "--manifest", str(run / "manifest.json")])
-    assert "frame 0x080" in err and "CRC" in err
+    assert f"frame 0x{HOST_CMD:03X}" in err and "CRC" in err
     # and a trace with none of the bench's IDs at all (tests/drivers/data/other_bench.dbc IDs)
     foreign = [can.Message(timestamp=i * 1e-3, arbitration_id=0x200 + i % 3, data=bytes(8),
                            is_extended_id=False) for i in range(500)]
     write_candump(tmp_path / "foreign.log", foreign)
-    assert "frame 0x080" in _one_line_exit_2(capsys, ["replay", "check", str(tmp_path / "foreign.log"),
+    assert f"frame 0x{HOST_CMD:03X}" in _one_line_exit_2(capsys, ["replay", "check", str(tmp_path / "foreign.log"),
                                                       "--manifest", str(run / "manifest.json")])
 
 

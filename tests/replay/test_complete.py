@@ -18,8 +18,12 @@ import can
 import pytest
 from can.io import blf as canblf
 
+from drivers.dbc import load_protocol
 from hil.cli import main
 from replay_helpers import RAMP, frames, write_candump
+
+PROTOCOL = load_protocol()
+HOST_CMD = PROTOCOL.frame("HOST_CMD").frame_id
 
 INCOMPLETE = 3
 
@@ -160,10 +164,10 @@ def test_a_difference_in_a_partial_trace(run, cut_dir, capsys):
     # a command changed at tick 200 (recomputed otherwise), the trace cut after it: without
     # --allow-partial the cut is the verdict, with it the difference in the part (exit 1)
     from drivers.codec import Codec
-    fc = Codec().by_id[0x080]                          # HOST_CMD (drivers/bench.dbc)
+    fc = Codec().by_id[HOST_CMD]
     msgs = frames(run / "frames.blf")
     for m in msgs:
-        if m.arbitration_id == 0x080 and fc.decode(bytes(m.data))["Tick"] == 200:
+        if m.arbitration_id == HOST_CMD and fc.decode(bytes(m.data))["Tick"] == 200:
             v = fc.decode(bytes(m.data))
             v["SpeedRef"] += 12.3
             m.data = bytearray(fc.encode({k: x for k, x in v.items() if k != "CRC"}))

@@ -12,10 +12,13 @@ import cantools
 import pytest
 from replay_helpers import frames, write_candump
 
-from drivers.dbc import BENCH_DBC
+from drivers.dbc import BENCH_DBC, load_protocol
 from hil.cli import main
 from hil.replay.export import export
 from hil.replay.ticks import Wire, group_ticks
+
+PROTOCOL = load_protocol()
+HOST_CMD = PROTOCOL.frame("HOST_CMD").frame_id
 
 
 @pytest.fixture(scope="module")
@@ -58,9 +61,9 @@ def test_mf4_channels_match_cantools_and_keep_unknown_frames(with_foreign, db, t
     path, msgs = with_foreign
     export(path, tmp_path / "f.mf4")
     mdf = asammdf.MDF(str(tmp_path / "f.mf4"))
-    cmds = [m for m in msgs if m.arbitration_id == 0x080]
+    cmds = [m for m in msgs if m.arbitration_id == HOST_CMD]
     speed = mdf.get("HOST_CMD.SpeedRef")
-    want = [db.decode_message(0x080, bytes(m.data))["SpeedRef"] for m in cmds]
+    want = [db.decode_message(HOST_CMD, bytes(m.data))["SpeedRef"] for m in cmds]
     assert list(speed.samples) == pytest.approx(want, abs=1e-9)
     assert list(speed.timestamps) == pytest.approx([m.timestamp for m in cmds])
     assert speed.unit == "rpm"
@@ -84,10 +87,10 @@ def test_grouping_streams(recorded):
     def endless():
         for lap in itertools.count():
             for m in base:
-                if m.arbitration_id == 0x080 and lap:
+                if m.arbitration_id == HOST_CMD and lap:
                     v = fc.decode(bytes(m.data))
                     v["Tick"] = (v["Tick"] + lap * len(base)) % 65536
-                    m = can.Message(timestamp=m.timestamp, arbitration_id=0x080, is_rx=False,
+                    m = can.Message(timestamp=m.timestamp, arbitration_id=HOST_CMD, is_rx=False,
                                     data=fc.encode({k: x for k, x in v.items() if k != "CRC"}),
                                     is_extended_id=False)
                 yield m

@@ -10,6 +10,7 @@ import threading
 import can
 from replay_helpers import RAMP_START_S, frames, manifest, run_tick
 
+from drivers.dbc import load_protocol
 from hil.bench.emulator import Emulator
 from hil.cli import main
 from hil.pacer import Pacer
@@ -17,7 +18,12 @@ from hil.profiles import resolve
 from hil.replay.live import BusPlant, EmulatorPlant, emulator_for, live
 from hil.replay.ticks import Wire
 
-ANSWERS = (0x180, 0x190)   # DRIVE_FB, LOAD_FB: the main answers to each HOST_CMD (bench.dbc)
+PROTOCOL = load_protocol()
+HOST_CMD, DRIVE_FB, LOAD_FB = (
+    PROTOCOL.frame("HOST_CMD").frame_id,
+    PROTOCOL.frame("DRIVE_FB").frame_id,
+    PROTOCOL.frame("LOAD_FB").frame_id)
+ANSWERS = (DRIVE_FB, LOAD_FB)   # the main answers to each HOST_CMD
 
 
 def n_answers(path) -> int:
@@ -63,7 +69,7 @@ def test_live_over_a_virtual_bus(recorded):
                 continue
             for a in em.handle(msg, k):
                 plant_bus.send(a)
-            if msg.arbitration_id == 0x080:
+            if msg.arbitration_id == HOST_CMD:
                 k += 1
     t = threading.Thread(target=serve, args=(info_emulator,), daemon=True)
     t.start()

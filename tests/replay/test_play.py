@@ -17,6 +17,10 @@ from hil.replay.play import play
 from hil.replay.select import Selection, parse_window, sender_ids
 from drivers.dbc import load_protocol
 
+PROTOCOL = load_protocol()
+HOST_CMD = PROTOCOL.frame("HOST_CMD").frame_id
+MOVED = 1 + max(f.frame_id for f in PROTOCOL.frames)   # an ID no frame of the DBC has
+
 _channels = itertools.count()
 
 
@@ -70,14 +74,14 @@ def test_window_sender_remap_and_loops(recorded, buses):
     tx, rx = buses
     clock = FakeClock()
     host_ids = sender_ids(load_protocol(), "HOST")
-    sel = Selection(window=parse_window("0.5:1.0"), only=host_ids, remap={0x080: 0x100})
+    sel = Selection(window=parse_window("0.5:1.0"), only=host_ids, remap={HOST_CMD: MOVED})
     res = play(recorded / "frames.blf", tx, loops=2, selection=sel,
                pacer=Pacer(1.0, clock_ns=clock.clock, sleep=clock.sleep))
     all_frames = frames(recorded / "frames.blf")
     t0 = all_frames[0].timestamp
-    want = [({0x080: 0x100}.get(m.arbitration_id, m.arbitration_id), bytes(m.data))
+    want = [({HOST_CMD: MOVED}.get(m.arbitration_id, m.arbitration_id), bytes(m.data))
             for m in all_frames
-            if 0.5 <= m.timestamp - t0 < 1.0 and m.arbitration_id in (0x010, 0x080, 0x081)]  # bench.dbc HOST
+            if 0.5 <= m.timestamp - t0 < 1.0 and m.arbitration_id in host_ids]
     got = [(m.arbitration_id, bytes(m.data)) for m in received(rx)]
     assert got == want + want
     assert res.loops == 2 and res.sent == 2 * len(want)

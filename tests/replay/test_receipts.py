@@ -18,15 +18,22 @@ import can
 import cantools
 import pytest
 
-from drivers.dbc import BENCH_DBC
+from drivers.dbc import BENCH_DBC, load_protocol
 from hil.cli import main
 from hil.replay.check import UNDECIDED, check
 from hil.replay.ticks import group_ticks
 
 from replay_helpers import RAMP, frames, wire_without_receipt, write_candump
 
+PROTOCOL = load_protocol()
+HOST_CMD, HOST_RECEIPT, DRIVE_FB, DRIVE_FB2, LOAD_FB = (
+    PROTOCOL.frame("HOST_CMD").frame_id,
+    PROTOCOL.frame("HOST_RECEIPT").frame_id,
+    PROTOCOL.frame("DRIVE_FB").frame_id,
+    PROTOCOL.frame("DRIVE_FB2").frame_id,
+    PROTOCOL.frame("LOAD_FB").frame_id)
+
 DBC = cantools.database.load_file(str(BENCH_DBC))
-HOST_CMD, HOST_RECEIPT, DRIVE_FB, DRIVE_FB2, LOAD_FB = 0x080, 0x081, 0x180, 0x181, 0x190
 ANSWERS = (DRIVE_FB, LOAD_FB)          # answer every command (DBC comments)
 # Answers held 2 ticks for 300 ticks (drained 3 ticks after their command), and every 7th
 # DRIVE_FB with its CRC inverted, which the host drains and rejects: both reach the receipts.
