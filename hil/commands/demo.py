@@ -7,14 +7,12 @@ import sys
 
 from hil.cli import duration_s
 from hil.console.launch import add_console_arguments
-from hil.demo import run_demo
-from hil.rundir import add_out_arguments, run_folder
-from hil.session import open_session
+from hil.rundir import add_out_arguments
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "demo", help="emulator + real-time host on one bus: maneuver with a phase fault",
+        "demo",
         description="Start the bench emulator and the host on socketcan:vcan0 (or an in-process "
                     "virtual bus), run maneuver_120s with phase 1 opening and the drive "
                     "reconfiguring, and write a run directory with figures against the reference.",
@@ -31,6 +29,11 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: `hil demo --help` should not pay for them (python-can, numpy)
+    from hil.demo import run_demo
+    from hil.rundir import run_folder
+    from hil.session import open_session
+
     session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
     out = run_folder(args.out, "demo", session.cycle.name, args.overwrite)
     code, summary = run_demo(session, out, realtime=not args.no_rt, console_args=args)

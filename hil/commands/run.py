@@ -5,20 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from drivers.bus import open_bus, parse_spec
-from drivers.host import HostDrivers
 from hil.cli import add_bus_argument, add_session_arguments, cpu_index, load_fraction
 from hil.console.launch import add_console_arguments, console_from_args
 from hil.record import FRAME_FORMATS
-from hil.runner import host_receive_ids, run_host
-from hil.report import write_report
-from hil.rundir import add_out_arguments, run_folder
-from hil.session import open_session
+from hil.rundir import add_out_arguments
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "run", help="real-time host over CAN against a bench or the emulator",
+        "run",
         description="Run the navigation cycle in real time: each tick, read the drive and load "
                     "feedback, step the ship model, compute the eq. 39 load torque and send "
                     "HOST_CMD. Writes frames, signals.csv, timing.csv, manifest.json, summary.json.",
@@ -42,6 +37,14 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: `hil run --help` should not pay for them (python-can, numpy)
+    from drivers.bus import open_bus, parse_spec
+    from drivers.host import HostDrivers
+    from hil.report import write_report
+    from hil.runner import host_receive_ids, run_host
+    from hil.rundir import run_folder
+    from hil.session import open_session
+
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration)
     _, _, bitrate = parse_spec(args.bus)

@@ -5,31 +5,16 @@ from __future__ import annotations
 import argparse
 import time
 from contextlib import nullcontext
-from pathlib import Path
 
-from hil.bench.emulator import Emulator
 from hil.cli import add_session_arguments, number
-from hil.console.launch import add_console_arguments, console_from_args
-from hil.errors import ConfigError
-from hil.host.scheduler import Scheduler
-from hil.compare import compare, reference_run
-from hil.figures import overlay_figure, time_figures
-from hil.host.tick import HostTick
+from hil.console.launch import add_console_arguments
 from hil.errors import ConfigError, HilError
-from hil.manifest import finished, interruption, started, trace_record, write_manifest
-from hil.progress import progress_bar
-from hil.record import FrameRecorder
-from hil.results import write_json
-from hil.rundir import add_out_arguments, create_run_folder, run_folder
-from hil.session import open_session
-from hil.report import write_report
-from hil.host.signals import OperatorSignals
-from hil.sil import run_sil
+from hil.rundir import add_out_arguments
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "sil", help="host + software bench in lockstep, no bus (software in the loop)",
+        "sil",
         description="Close the host tick (ship model + eq. 39) and the bench emulator (5-phase "
                     "drive, DC load, shaft) in one process, frame by frame through the codec; "
                     "compare the emulated shaft with the full-scale reference simulation.",
@@ -49,6 +34,12 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    # imported here, not at the top: `hil sil --help` should not pay for them
+    from hil.manifest import started, write_manifest
+    from hil.report import write_report
+    from hil.rundir import create_run_folder, run_folder
+    from hil.session import open_session
+
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration, args.mechanical)
     out = run_folder(args.out, "sil", session.cycle.name, args.overwrite)
@@ -72,11 +63,22 @@ def run(args) -> int:
                        f"it ended in {host.mode.name} after {result.ticks:,} ticks"
                        f"{' (' + host.reason + ')' if host.reason else ''}; its files are in {out}")
     print(f"shaft vs reference: max {c['speed_max_diff_pct_rated']:.3f} % of rated speed "
-              f"(at {c['speed_max_diff_at_s']:.1f} s), rms {c['speed_rms_diff_pct_rated']:.3f} % → {out}")
+          f"(at {c['speed_max_diff_at_s']:.1f} s), rms {c['speed_rms_diff_pct_rated']:.3f} % → {out}")
     return 1 if host.failed else 0
 
 
 def sil_run(session, args, out):
+    # imported here, not at the top: `hil sil --help` should not pay for them
+    from hil.bench.emulator import Emulator
+    from hil.console.launch import console_from_args
+    from hil.host.scheduler import Scheduler
+    from hil.host.signals import OperatorSignals
+    from hil.host.tick import HostTick
+    from hil.manifest import trace_record
+    from hil.progress import progress_bar
+    from hil.record import FrameRecorder
+    from hil.sil import run_sil
+
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
@@ -108,6 +110,12 @@ def write_outputs(result, session, out, wall, args, start: dict, trace=None) -> 
     """signals.csv, the completed manifest and summary.json first, then the comparison with the
     reference (a simulation as long as the run) and the figures: a run interrupted while they
     are computed keeps what it ran."""
+    # imported here, not at the top: `hil sil --help` should not pay for them
+    from hil.compare import compare, reference_run
+    from hil.figures import overlay_figure, time_figures
+    from hil.manifest import finished, interruption, write_manifest
+    from hil.results import write_json
+
     plant, cycle, scenario, settings = session.plant, session.cycle, session.scenario, session.settings
     table, host = result.signals, result.host
     table.write_csv(out / "signals.csv")
