@@ -68,8 +68,11 @@ class RecordFile:
 class ConsoleFile:
     """The operator console's limits (hil.console): its throttle and the live parameters it
     may change while the bench turns, each with its range [low, high]."""
-    throttle_max_rpm: float = param(900.0, unit="rpm", gt=0, le=3000)
-    throttle_rate_rpm_s: float = param(200.0, unit="rpm/s", gt=0, le=10_000)
+    throttle_max_rpm: float = param(900.0, unit="rpm", gt=0, le=3000,
+                                    doc="highest shaft reference the manual throttle may ask "
+                                        "(SpeedRef carries ±3000 rpm)")
+    throttle_rate_rpm_s: float = param(200.0, unit="rpm/s", gt=0, le=10_000,
+                                       doc="how fast the throttle's reference may move")
     sea_margin: tuple[float, float] = param((1.0, 1.5), ge=0.5, le=3.0,
                                             doc="factor on the hull resistance Rt")
     time_scale: tuple[float, float] = param((0.25, 2.0), gt=0, le=10.0,

@@ -110,9 +110,14 @@ def test_a_run_killed_outright_replays_identical_up_to_its_last_flushed_frame(tm
     assert "final_mode" not in manifest and manifest["frames_file"] == "frames.blf"
     frames = list(can.LogReader(str(out / "frames.blf")))   # python-can reads the killed file
     commands = sum(1 for m in frames if m.arbitration_id == HOST_CMD and not m.is_rx)
-    assert commands >= 2 * flush_ticks and commands % flush_ticks == 0
+    # at least what the flushes made durable; BLF containers written between flushes (16 kB
+    # each) may add more, and the last of them may end inside a tick
+    assert commands >= 2 * flush_ticks
     # the run never ended: its trace is not the whole run (exit 3) unless the part is asked for
     assert check(out / "frames.blf").status == 3
     res = check(out / "frames.blf", allow_partial=True)
     assert res.identical and res.status == 0 and res.ticks == commands, "\n".join(res.lines())
-    assert res.compared == sum(1 for m in frames if not m.is_rx)
+    # every frame the host sent is compared but those of a tick the kill cut (its command
+    # recorded, its receipt not)
+    sent = sum(1 for m in frames if not m.is_rx)
+    assert sent - 2 <= res.compared <= sent
