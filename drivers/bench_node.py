@@ -63,6 +63,7 @@ class BenchNode(Node):
         self.command: HostCommand | None = None
         self.estop_reason: str | int | None = None
         self._controls: list[BenchControl] = []
+        self.version_asked = False
         self._codes: dict[tuple[str, str], dict[str, int]] = {}
 
     # -- reception hooks ---------------------------------------------------------------------
@@ -77,6 +78,8 @@ class BenchNode(Node):
                 ftc_enable=bool(values["FtcEnable"])))
         elif frame == "ESTOP":
             self.on_estop(_name(self.codec[frame].spec, "Reason", values["Reason"]), tick)
+        elif frame == "VERSION_REQ":
+            self.version_asked = True
         elif frame == "BENCH_CTRL":
             spec = self.codec[frame].spec
             self.on_bench_ctrl(BenchControl(
@@ -134,6 +137,11 @@ class BenchNode(Node):
             "ArmatureCurrent": self._si("LOAD_FB", "ArmatureCurrent", i_a),
             "ArmatureVoltage": self._si("LOAD_FB", "ArmatureVoltage", v_a),
             "LoadTorque": self._si("LOAD_FB", "LoadTorque", torque)})
+
+    def version_answers(self, protocol_version: int) -> list[can.Message]:
+        """DRIVE_VERSION and LOAD_VERSION, each controller saying which protocol it speaks."""
+        return [self._frame(name, {"Protocol": protocol_version})
+                for name in ("DRIVE_VERSION", "LOAD_VERSION")]
 
     def fb2_due(self, cmd_tick: int) -> bool:
         """Whether the answer to the command with Tick ``cmd_tick`` includes DRIVE_FB2."""

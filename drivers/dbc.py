@@ -119,6 +119,13 @@ class Protocol:
         return tuple(f for f in self.frames if node in f.receivers)
 
 
+def protocol_number(protocol: Protocol) -> int | None:
+    """The bench protocol version: the number ending the DBC's VERSION string
+    ("enps-hil bench protocol 2" → 2), what VERSION_REQ's answers must carry; None without one."""
+    words = (protocol.database.version or "").split()
+    return int(words[-1]) if words and words[-1].isdigit() else None
+
+
 def _attr(obj, name: str):
     attrs = obj.dbc.attributes if obj.dbc is not None else {}
     return attrs[name].value if name in attrs else None

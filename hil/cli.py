@@ -30,6 +30,8 @@ COMMANDS = (
     "propeller",
     "resistance",
     "busload",
+    "check",
+    "send",
     "lab",
 )
 

@@ -26,6 +26,7 @@ import can
 
 from drivers.bench_node import BenchControl, BenchNode, HostCommand
 from drivers.codec import EncodeError
+from drivers.dbc import protocol_number
 from drivers.faults import FeedbackFaults
 from drivers.receiver import Verdict
 from hil.bench.model import BenchCommand, BenchFeedback, BenchModel
@@ -54,8 +55,13 @@ class EmulatorCounts:
 
 
 class Emulator:
-    def __init__(self, params: BenchParams, dt: float, accept_bench_ctrl: bool = False):
+    def __init__(self, params: BenchParams, dt: float, accept_bench_ctrl: bool = False,
+                 protocol_version: int | None = None):
         self.node = BenchNode()
+        # what VERSION_REQ is answered with: the DBC's own, unless told otherwise (to show a
+        # host's bring-up check a controller flashed with another protocol)
+        self.protocol_version = protocol_version if protocol_version is not None \
+            else protocol_number(self.node.codec.protocol)
         self.model = BenchModel(params, dt)
         self.faults = FeedbackFaults(self.node.codec.protocol)
         self.accept_bench_ctrl = accept_bench_ctrl
@@ -83,6 +89,9 @@ class Emulator:
         if node.estop_reason is not None:
             self._latch("ESTOP", tick, f"ESTOP received ({node.estop_reason}): torque off, gates disabled")
             node.estop_reason = None
+        if node.version_asked:
+            node.version_asked = False
+            return self.faults.process(node.version_answers(self.protocol_version), tick)
         if verdict is not Verdict.GOOD or node.command is None:
             return self.faults.process([], tick)
         return self.faults.process(self._command(node.command, tick), tick)

@@ -39,6 +39,9 @@ def add_parser(sub) -> None:
                    help="fault schedule (phases and comm faults), timed from the first enabled command")
     p.add_argument("--accept-bench-ctrl", action="store_true",
                    help="obey BENCH_CTRL fault injection from the bus (off: counted and ignored)")
+    p.add_argument("--answer-protocol", type=number(int, ge=0, le=255), default=None, metavar="N",
+                   help="answer VERSION_REQ with protocol N instead of the DBC's (shows a host's "
+                        "bring-up check a controller speaking another protocol)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
     # 100 ms: long enough for this class of VM's scheduling stalls (tens of ms), short enough
     # that a dead host leaves no torque standing on a real shaft. Its bound keeps a large
@@ -69,7 +72,8 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario) if args.scenario else NO_FAULTS
     protocol = load_protocol()
     consumed = [f.frame_id for f in protocol.frames if {"DRIVE", "LOAD"} & set(f.receivers)]
-    emulator = Emulator(bench, dt, accept_bench_ctrl=args.accept_bench_ctrl)
+    emulator = Emulator(bench, dt, accept_bench_ctrl=args.accept_bench_ctrl,
+                        protocol_version=args.answer_protocol)
     # it blocks on the bus between commands (no spinning), so SCHED_FIFO costs the host nothing
     # and keeps the answer within the tick when the machine is busy
     if args.disable_watchdog:
