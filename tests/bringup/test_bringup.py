@@ -20,8 +20,8 @@ from hil.bench.profile import load_bench
 from hil.cli import main
 from hil.profiles import resolve
 
-RATE_HZ = 500          # the emulator keeps up on a busy 2-core machine
-COMMANDS = 200
+RATE_HZ = 100         # in one process the peer thread waits for the GIL: a 30 ms link timeout
+COMMANDS = 100
 
 
 @contextmanager
