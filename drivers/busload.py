@@ -11,7 +11,8 @@ Network (CAN) schedulability analysis: Refuted, revisited and revised", Real-Tim
 239–272, 2007, §3, C_m with g = 34). 135 bits for 8 data bytes.
 
 Each cyclic frame (``CycleTicks`` > 0) is sent once every ``CycleTicks`` host ticks; event frames
-(ESTOP, BENCH_CTRL) are left out of the steady-state load.
+(ESTOP, BENCH_CTRL, and VERSION_REQ with its two answers, sent by ``hil check`` at bring-up and
+never during a run) are left out of the steady-state load.
 """
 
 from __future__ import annotations

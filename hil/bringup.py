@@ -118,8 +118,8 @@ def check(bus: can.BusABC, rate_hz: float, commands: int, link_timeout_ticks: in
     errors: list[can.Message] = []
     unknown: Counter[int] = Counter()
     versions: dict[str, int] = {}
-    sent_at: dict[int, float] = {}          # tick echo → when that command left
-    answered = {n: 0 for n in CONTROLLERS}
+    sent_at: dict[int, tuple[int, float]] = {}   # tick echo → (command, when it left)
+    answered: dict[str, set[int]] = {n: set() for n in CONTROLLERS}
     latency: dict[str, list[float]] = {n: [] for n in CONTROLLERS}
     by_frame = {fb: n for n, (fb, _) in CONTROLLERS.items()}
     by_version = {v: n for n, (_, v) in CONTROLLERS.items()}
@@ -144,26 +144,44 @@ def check(bus: can.BusABC, rate_hz: float, commands: int, link_timeout_ticks: in
                 versions[by_version[name]] = int(values["Protocol"])
             elif name in by_frame:
                 sent = sent_at.get(int(values["TickEcho"]))
-                if sent is not None:
-                    answered[by_frame[name]] += 1
-                    latency[by_frame[name]].append((now - sent) * 1e3)
+                n = by_frame[name]
+                if sent is not None and sent[0] not in answered[n]:   # a repeat is not an answer
+                    answered[n].add(sent[0])
+                    latency[n].append((now - sent[1]) * 1e3)
+
+    send_errors: list[str] = []
+
+    def send(msg: can.Message) -> bool:
+        try:
+            bus.send(msg, timeout=dt)
+            return True
+        except can.CanError as exc:   # a full queue: frames nobody acknowledges
+            send_errors.append(str(exc).strip().splitlines()[0] if str(exc).strip()
+                               else type(exc).__name__)
+            return False
 
     pump(t0 + listen_s)                       # what talks before we do
-    bus.send(node.version_request())
+    send(node.version_request())
+    # a lead-in command, not timed: a controller that saw another host's counter drops the
+    # first one of ours (a skipped counter) and resynchronises on it
+    send(node.command(0))
     pump(time.perf_counter() + version_wait_s)
     start = time.perf_counter()
-    for k in range(commands):
+    for k in range(1, commands + 1):
         pump(start + k * dt)
-        msg = node.command(k)
-        bus.send(msg)
-        sent_at[k & 0xFF] = time.perf_counter()
+        if send(node.command(k)):
+            sent_at[k & 0xFF] = (k, time.perf_counter())
     pump(time.perf_counter() + timeout_s + 0.05)   # the last answers, late ones included
     span = time.perf_counter() - t0
 
     report = Report()
     state = getattr(bus, "state", None)
     state_text = f"state {state.name}" if isinstance(state, can.BusState) else "state not reported"
-    if errors:
+    if send_errors:
+        report.lines.append(Line("bus", False, f"{state_text}; {len(send_errors)} frames could "
+                                 f"not be sent ({send_errors[0]}): no node acknowledges them — "
+                                 "bit rate, wiring or termination?"))
+    elif errors:
         text, mismatch = error_frame_text(errors)
         if mismatch:
             text += (f" — bit rate mismatch: the adapter's "
@@ -176,7 +194,7 @@ def check(bus: can.BusABC, rate_hz: float, commands: int, link_timeout_ticks: in
 
     counts = node.receiver.frame_counts
     for n, (fb, ver) in CONTROLLERS.items():
-        got = answered[n]
+        got = len(answered[n])
         if got == 0:
             rejected = {v.value: c for v, c in counts[fb].items() if v is not Verdict.GOOD}
             why = f" ({', '.join(f'{c} {v}' for v, c in rejected.items())} rejected)" \

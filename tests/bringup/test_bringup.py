@@ -67,6 +67,15 @@ def test_a_healthy_bench_passes(capsys):
         assert latency["late"] == 0
 
 
+def test_a_second_check_passes_against_the_same_controllers(capsys):
+    # the controllers saw the first check's counters: the second one's first command is a
+    # skipped counter to them, dropped, and must not count as unanswered
+    with bench() as (spec, _):
+        first, _ = hil_check(capsys, spec)
+        second, lines = hil_check(capsys, spec)
+    assert (first, second) == (0, 0), failing(lines)
+
+
 def test_a_silent_controller_fails_its_answers_line_only(capsys):
     with bench(accept_bench_ctrl=True) as (spec, emulator):
         emulator.faults.arm("silent", "load", 0, 0, 0)

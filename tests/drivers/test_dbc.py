@@ -14,7 +14,8 @@ from hil.errors import ProtocolError
 from drivers.dbc import BENCH_DBC, load_protocol
 
 # docs/design/protocol.md frame table: ID, name, sender -> receivers, cyclic or event; plus
-# HOST_RECEIPT, protocol 2's addition: for bus recorders, no controller receives it
+# HOST_RECEIPT, protocol 2's addition: for bus recorders, no controller receives it; and the
+# version query of the bring-up check with its two answers (event frames)
 PROTOCOL_TABLE = {
     0x010: ("ESTOP", {"HOST"}, {"DRIVE", "LOAD"}, False),
     0x080: ("HOST_CMD", {"HOST"}, {"DRIVE", "LOAD"}, True),
@@ -22,6 +23,9 @@ PROTOCOL_TABLE = {
     0x180: ("DRIVE_FB", {"DRIVE"}, {"HOST"}, True),
     0x181: ("DRIVE_FB2", {"DRIVE"}, {"HOST"}, True),
     0x190: ("LOAD_FB", {"LOAD"}, {"HOST"}, True),
+    0x7D0: ("VERSION_REQ", {"HOST"}, {"DRIVE", "LOAD"}, False),
+    0x7D1: ("DRIVE_VERSION", {"DRIVE"}, {"HOST"}, False),
+    0x7D2: ("LOAD_VERSION", {"LOAD"}, {"HOST"}, False),
     0x7E0: ("BENCH_CTRL", {"HARNESS"}, {"DRIVE", "LOAD"}, False),
 }
 

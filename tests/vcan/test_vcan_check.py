@@ -1,6 +1,8 @@
 """``hil check`` against a ``hil bench`` process on a real SocketCAN bus: it passes; a
-controller silenced through ``hil send BENCH_CTRL``, a bench answering another protocol and
-bit-rate error frames each fail their own line.
+controller silenced through ``hil send BENCH_CTRL`` and a bench answering another protocol
+each fail their own line. (A bit-rate mismatch is tested over the virtual bus only, in
+tests/bringup: the kernel refuses error frames sent from user space, EPROTONOSUPPORT, so vcan
+cannot carry the ones a real adapter's driver delivers.)
 
 Timing in the guest is not what is tested (one slow CPU): the host profile copy allows
 100 ticks at 200 Hz before an answer counts as late.
@@ -14,7 +16,6 @@ import sys
 import time
 from pathlib import Path
 
-import can
 import pytest
 import yaml
 
@@ -76,7 +77,7 @@ def test_check_passes_then_names_a_silenced_controller(spawn, wait_receivers, ho
     time.sleep(0.2)
     code, lines = hil_check(host_profile)
     assert code == 1
-    assert failing(lines) == {"DRIVE answers"}, lines
+    assert failing(lines) == {"DRIVE answers"}, [v for v in lines.values() if v.get("ok") is False]
     assert "silent" in lines["DRIVE answers"]["text"]
 
     assert hil("send", "--bus", BUS, "BENCH_CTRL", "CommFault=NONE",
@@ -93,19 +94,3 @@ def test_check_names_a_wrong_protocol_version(spawn, wait_receivers, host_profil
     assert failing(lines) == {"DRIVE protocol", "LOAD protocol"}, lines
     # the DBC: VERSION "enps-hil bench protocol 2"
     assert "protocol 3, the DBC is protocol 2" in lines["LOAD protocol"]["text"]
-
-
-def test_check_names_bit_rate_error_frames(spawn, wait_receivers, host_profile):
-    # vcan has no bit timing; on a real adapter a wrong bit rate makes the driver deliver
-    # these (linux/can/error.h): CAN_ERR_PROT|CAN_ERR_BUSERROR|CAN_ERR_CRTL|CAN_ERR_CNT with
-    # stuff and form errors, RX error passive, REC 136
-    start_bench(spawn, wait_receivers)
-    frame = can.Message(arbitration_id=0x28C, is_error_frame=True, is_extended_id=False,
-                        data=bytes([0, 0x10, 0x06, 0, 0, 0, 0, 136]))
-    with can.Bus(interface="socketcan", channel=CAN_CHANNEL) as adapter:
-        task = adapter.send_periodic(frame, 0.02)
-        code, lines = hil_check(host_profile)
-        task.stop()
-    assert code == 1
-    assert "bus" in failing(lines)
-    assert "bit rate mismatch" in lines["bus"]["text"] and "REC 136" in lines["bus"]["text"]
