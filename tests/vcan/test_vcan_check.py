@@ -60,13 +60,15 @@ def hil_check(host_profile: Path) -> tuple[int, dict]:
 
 
 def failing(lines: dict) -> set[str]:
-    return {k for k, v in lines.items() if k != "_" and v["ok"] is False}
+    bad = {k: v["text"] for k, v in lines.items() if k != "_" and v["ok"] is False}
+    print("failing:", bad)
+    return set(bad)
 
 
 def test_check_passes_then_names_a_silenced_controller(spawn, wait_receivers, host_profile):
     start_bench(spawn, wait_receivers)
     code, lines = hil_check(host_profile)
-    assert (code, failing(lines)) == (0, set()), lines
+    assert (code, failing(lines)) == (0, set())
     for node in ("DRIVE", "LOAD"):
         assert lines[f"{node} answers"]["text"].startswith("200/200")
     print("vcan latency ms:", json.dumps(lines["_"]["latency_ms"]))
@@ -77,20 +79,20 @@ def test_check_passes_then_names_a_silenced_controller(spawn, wait_receivers, ho
     time.sleep(0.2)
     code, lines = hil_check(host_profile)
     assert code == 1
-    assert failing(lines) == {"DRIVE answers"}, [v for v in lines.values() if v.get("ok") is False]
+    assert failing(lines) == {"DRIVE answers"}
     assert "silent" in lines["DRIVE answers"]["text"]
 
     assert hil("send", "--bus", BUS, "BENCH_CTRL", "CommFault=NONE",
                "CommTarget=BOTH").returncode == 0
     time.sleep(0.2)
     code, lines = hil_check(host_profile)
-    assert (code, failing(lines)) == (0, set()), lines
+    assert (code, failing(lines)) == (0, set())
 
 
 def test_check_names_a_wrong_protocol_version(spawn, wait_receivers, host_profile):
     start_bench(spawn, wait_receivers, "--answer-protocol", "3")
     code, lines = hil_check(host_profile)
     assert code == 1
-    assert failing(lines) == {"DRIVE protocol", "LOAD protocol"}, lines
+    assert failing(lines) == {"DRIVE protocol", "LOAD protocol"}
     # the DBC: VERSION "enps-hil bench protocol 2"
     assert "protocol 3, the DBC is protocol 2" in lines["LOAD protocol"]["text"]
