@@ -119,13 +119,14 @@ def check(bus: can.BusABC, rate_hz: float, commands: int, link_timeout_ticks: in
     unknown: Counter[int] = Counter()
     versions: dict[str, int] = {}
     sent_at: dict[int, tuple[int, float]] = {}   # tick echo → (command, when it left)
+    sent_at_k: set[int] = set()
     answered: dict[str, set[int]] = {n: set() for n in CONTROLLERS}
     latency: dict[str, list[float]] = {n: [] for n in CONTROLLERS}
     by_frame = {fb: n for n, (fb, _) in CONTROLLERS.items()}
     by_version = {v: n for n, (_, v) in CONTROLLERS.items()}
 
-    def pump(until: float) -> None:
-        while (left := until - time.perf_counter()) > 0:
+    def pump(until: float, done=lambda: False) -> None:
+        while (left := until - time.perf_counter()) > 0 and not done():
             msg = bus.recv(timeout=left)
             now = time.perf_counter()
             if msg is None:
@@ -171,7 +172,10 @@ def check(bus: can.BusABC, rate_hz: float, commands: int, link_timeout_ticks: in
         pump(start + k * dt)
         if send(node.command(k)):
             sent_at[k & 0xFF] = (k, time.perf_counter())
-    pump(time.perf_counter() + timeout_s + 0.05)   # the last answers, late ones included
+            sent_at_k.add(k)
+    # the last answers, late ones included: a late answer is still an answer
+    pump(time.perf_counter() + max(1.0, 10 * timeout_s),
+         lambda: all(len(a) == len(sent_at_k) for a in answered.values()))
     span = time.perf_counter() - t0
 
     report = Report()
