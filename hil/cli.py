@@ -34,6 +34,8 @@ COMMANDS = {
     "propeller": "open-water curves of the B-series propeller (Fig. 3) as CSV",
     "resistance": "hull resistance Rt and effective power against speed (Fig. 4)",
     "busload": "worst-case CAN bus load of the bench schedule",
+    "check": "bring-up report of a bench on the bus, before any torque",
+    "send": "send one bench frame, encoded by the DBC (counter and CRC filled)",
     "lab": "run a study, benchmark or self-check (hil.lab)",
 }
 
