@@ -20,8 +20,11 @@ from hil.bench.profile import load_bench
 from hil.cli import main
 from hil.profiles import resolve
 
-RATE_HZ = 100         # in one process the peer thread waits for the GIL: a 30 ms link timeout
+RATE_HZ = 100         # in one process the peer thread waits for the GIL
 COMMANDS = 100
+# the link timeout these tests need: a peer thread on a loaded 2-core machine answers up to
+# ~20 ticks late; lateness at the shipped 3 ticks is the real-time benchmark's business
+LINK_TIMEOUT_TICKS = 50
 
 
 @contextmanager
@@ -41,10 +44,23 @@ def bench(**emulator_args):
             peer.join(5)
 
 
+HOST = None          # the host profile hil_check passes: the shipped one, with that timeout
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _host_profile(tmp_path_factory):
+    global HOST
+    text = resolve("host", "").read_text()
+    text = text.replace("link_timeout_ticks: 3 ", f"link_timeout_ticks: {LINK_TIMEOUT_TICKS} ")
+    assert f"link_timeout_ticks: {LINK_TIMEOUT_TICKS}" in text
+    HOST = tmp_path_factory.mktemp("host") / "host.yaml"
+    HOST.write_text(text)
+
+
 def hil_check(capsys, spec: str) -> tuple[int, dict]:
     capsys.readouterr()
     code = main(["check", "--bus", spec, "--rate", str(RATE_HZ), "--commands", str(COMMANDS),
-                 "--json"])
+                 "--host", str(HOST), "--json"])
     report = json.loads(capsys.readouterr().out)
     return code, {line["check"]: line for line in report["lines"]} | {"_": report}
 
