@@ -31,6 +31,7 @@ COMMANDS = (
     "resistance",
     "busload",
     "lab",
+    "sweep",
 )
 
 
