@@ -29,7 +29,8 @@ with q' = ∂Qp/∂ω at the operating point. For the model form T_m enters TL w
 through the delayed, filtered derivative — an inner loop of gain (k·Jt − Jb)/Jb that becomes
 unstable with delay when k·Jt > 2·Jb.
 
-Usage: python -m hil.lab.estimator_study [--cycle maneuver_120s] [--jobs 2] [--json FILE] [--quick]
+Usage: python -m hil.lab.estimator_study [--cycle maneuver_120s] [--json FILE] (the analytic view);
+the simulated view is a study file: hil sweep studies/estimator.yaml (and estimator-stress.yaml).
 """
 
 from __future__ import annotations
@@ -41,7 +42,6 @@ import math
 import platform
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from datetime import date
 from pathlib import Path
 
@@ -54,16 +54,12 @@ from hil.host.tick import HostTick
 from hil.plant import ShipPlant
 from hil.session import Session, open_session
 from hil.sil import run_sil
+from hil.sweep.point import verdict as point_verdict
 from hil.units import rpm_to_rad_s
 
 ESTIMATORS = ("model", "derivative")
 DELAYS = (1, 2, 3, 4, 5)                       # total loop delay, ticks (extra_delay + 1)
 
-# verdict thresholds (see verdict())
-SPEED_OK_PCT = 1.0          # target: within 1 % of rated speed
-SPEED_LOST_PCT = 5.0
-DTL_LIMIT_FRACTION = 0.25   # ΔTL RMS as a fraction of the slew limit per tick
-GUARD_LIMIT_FRACTION = 0.01  # guard acting on more than 1 % of the running ticks
 
 
 # ---------------------------------------------------------------------------------------------
@@ -238,68 +234,9 @@ def run_case(session: Session, extra_delay: int, duration: float | None = None) 
 
 
 def verdict(m: dict) -> str:
-    """stable: the run completed, the speed stayed within 1 % of rated speed of the reference,
-    ΔTL RMS below a quarter of the slew limit per tick and the guard acted on < 1 % of the
-    running ticks. unstable: the run failed or stopped early, the speed error reached 5 %, or
-    ΔTL RMS / guard activity beyond those limits (an oscillation the guard is cutting).
-    marginal: completed and bounded, but outside the 1 % speed band."""
-    if m["failed"] or not m["completed"] or m["speed_max_pct"] is None:
-        return "unstable"
-    if (m["speed_max_pct"] >= SPEED_LOST_PCT
-            or m["dtl_rms_Nm"] > DTL_LIMIT_FRACTION * m["slew_per_tick_Nm"]
-            or m["guard_ticks"] > GUARD_LIMIT_FRACTION * max(1, m["run_ticks"])):
-        return "unstable"
-    if m["speed_max_pct"] >= SPEED_OK_PCT:
-        return "marginal"
-    return "stable"
-
-
-def _case(spec: dict) -> dict:
-    """Worker: one case from its description (picklable)."""
-    session = open_session(cycle=spec["cycle"], scenario=spec["scenario"],
-                           mechanical=spec["mechanical"])
-    s = study_session(session, spec["estimator"], spec["delay"] - 1, spec.get("jt"))
-    m = run_case(s, spec["delay"] - 1, spec.get("duration"))
-    lp = loop_params(s)
-    m["pole_radius"] = pole_radius(lp, spec["estimator"], spec["delay"])
-    m["pole_hz"] = dominant_pole_hz(lp, spec["estimator"], spec["delay"])
-    m["inertia_ratio"] = lp.inertia_ratio
-    m["verdict"] = verdict(m)
-    return {**spec, **m}
-
-
-def cases(cycle: str, quick: bool, stress: bool) -> list[dict]:
-    base = dict(cycle=cycle, duration=30.0 if quick else None)
-    out = []
-    faults = ("open_phase_1", "open_phases_1_3")
-    for est in ESTIMATORS:
-        for d in DELAYS:
-            # the mechanical model ignores an open phase below the faulted torque limit: its
-            # fault rows only confirm that; the electrical model shows the fault's ripple
-            for scen in (None,) + (faults if d in (1, 5) else ()):
-                out.append({**base, "estimator": est, "delay": d, "scenario": scen,
-                            "mechanical": True})
-        for d in (1, 5):
-            for scen in (None,) + faults:
-                out.append({**base, "estimator": est, "delay": d, "scenario": scen,
-                            "mechanical": False})
-    if stress:
-        out += stress_cases(cycle)
-    return out
-
-
-def stress_cases(cycle: str) -> list[dict]:
-    """The same bench emulating a heavier and a lighter ship, on both sides of each estimator's
-    analytic boundary: does the simulation flip where the poles say?"""
-    session = open_session(cycle=cycle, mechanical=True)
-    lp = loop_params(session)
-    out = []
-    for est, ratio in (("derivative", 0.22), ("model", 4.9)):
-        jt = lp.jb / (lp.k * ratio)
-        for d in DELAYS:
-            out.append({"cycle": cycle, "duration": 30.0, "estimator": est, "delay": d,
-                        "scenario": None, "mechanical": True, "jt": jt, "stress_ratio": ratio})
-    return out
+    """:func:`hil.sweep.point.verdict` of a :func:`run_case` result."""
+    return point_verdict(m, failed=m["failed"], completed=m["completed"],
+                         run_ticks=m["run_ticks"], slew_per_tick=m["slew_per_tick_Nm"])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -336,60 +273,23 @@ def print_analytic(a: dict) -> None:
               + " | ".join(f"{_fmt(r[k], '.3f'):>8}" for k in taus))
 
 
-SIM_HEADER = ("estimator  | delay | scenario        | model | speed max % | rms %  | ΔTL rms N·m | "
-              "peak Hz | guard | ρ poles | pole Hz | verdict  | end")
-
-
-def sim_row(r: dict) -> str:
-    model = "elec" if not r["mechanical"] else "mech"
-    if "stress_ratio" in r:
-        model += f" r={r['stress_ratio']:g}"
-    return (f"{r['estimator']:<10} | {r['delay']:5d} | {r['scenario'] or 'healthy':<15} | {model:<5} | "
-            f"{_fmt(r['speed_max_pct']):>11} | {_fmt(r['speed_rms_pct']):>6} | "
-            f"{r['dtl_rms_Nm']:11.5f} | {_fmt(r['dtl_peak_hz'], '.0f'):>7} | {r['guard_ticks']:5d} | "
-            f"{r['pole_radius']:.5f} | {r['pole_hz']:7.1f} | {r['verdict']:<8} | {r['final_mode']}"
-            + (f": {r['reason']}" if r["failed"] else ""))
-
-
-def print_sim(rows: list[dict]) -> None:
-    print(SIM_HEADER)
-    for r in rows:
-        print(sim_row(r))
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 epilog="example: python -m hil.lab.estimator_study --jobs 2 "
-                                        "--json runs/estimators.json")
+                                 epilog="the simulated view: hil sweep studies/estimator.yaml "
+                                        "(and studies/estimator-stress.yaml)")
     ap.add_argument("--cycle", default="maneuver_120s")
-    ap.add_argument("--jobs", type=int, default=1, help="parallel SIL runs")
-    ap.add_argument("--quick", action="store_true", help="only the first 30 s of the cycle (no fault events)")
-    ap.add_argument("--no-stress", action="store_true",
-                    help="skip the heavier/lighter-ship runs across the analytic boundaries")
-    ap.add_argument("--analytic-only", action="store_true")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
-
     session = open_session(cycle=args.cycle, mechanical=True)
     analytic = analytic_table(loop_params(session))
     print_analytic(analytic)
-    rows: list[dict] = []
-    if not args.analytic_only:
-        specs = cases(args.cycle, args.quick, not args.no_stress)
-        t0 = time.perf_counter()
-        print(f"\nsimulated ({len(specs)} lockstep SIL runs on {args.cycle}):")
-        print(SIM_HEADER, flush=True)
-        with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            for row in pool.map(_case, specs):
-                rows.append(row)
-                print(sim_row(row), flush=True)
-        print(f"({time.perf_counter() - t0:.0f} s)")
+    print("\nsimulated view: hil sweep studies/estimator.yaml, hil sweep studies/estimator-stress.yaml")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "date": date.today().isoformat(), "machine": platform.platform(),
             "python": platform.python_version(), "cycle": args.cycle,
-            "analytic": analytic, "simulated": rows}, indent=1, default=str))
+            "analytic": analytic}, indent=1, default=str))
     return 0
 
 
