@@ -74,3 +74,13 @@ def test_one_process_and_a_local_cluster_give_the_same_table(tmp_path):
     assert len({r["speed_max_pct"] for r in local}) == 4
     assert csv_text(cluster) == csv_text(local)
     assert digest(cluster) == digest(local)
+
+
+def test_without_dask_the_default_runs_in_this_process(tmp_path, monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)   # import fails: not installed
+    s = study(tmp_path, "axes: {delay: [0, 1]}\n")
+    run, said = Counting(), []
+    run_points(s.points, Cache(tmp_path / "cache"), evaluate_fn=run, say=said.append)
+    assert run.calls == 2
+    assert len(said) == 1 and "not installed" in said[0]
