@@ -74,18 +74,21 @@ def main(argv=None) -> int:
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in runs:
-        per = r["wall_s"] / r["computed"] if r["computed"] else float("nan")
+        per = f"{r['wall_s'] / r['computed']:.2f}" if r["computed"] else "—"
+        speed = f"{base / r['wall_s']:.2f}" if r["computed"] else "—"
         lines.append(f"| {r['label']} | {r['computed']} | {r['failed']} | {r['wall_s']:.1f} | "
-                     f"{per:.2f} | {base / r['wall_s']:.2f} | {r['load']:.2f} | `{r['digest']}` |")
+                     f"{per} | {speed} | {r['load']:.2f} | `{r['digest']}` |")
     lines += [
         "",
-        f"Tables identical across the runs: **{'yes' if identical else 'NO'}**. "
-        f"2 workers against 1: {one / two:.2f}×. "
-        f"A point costs {base / n:.2f} s of one core here (the one-process wall time over {n} points); "
-        f"the LocalCluster adds {max(0.0, one - base):.1f} s of start-up and transfer with 1 worker. "
-        "To size a cluster: wall ≈ start-up + points × (s per point) / workers, while the points "
-        "outnumber the workers; a point's cost grows with its cycle's duration (lockstep at the "
-        "host's tick rate) and is several times larger on the electrical model.",
+        f"Tables identical across the runs: **{'yes' if identical else 'NO'}**; the rerun "
+        f"computed {again['computed']} points. 2 workers against 1: {one / two:.2f}×. "
+        f"A point costs {base / n:.2f} s in one process and {one / n:.2f} s on one worker "
+        "(wall time over the points, start-up included) on this machine at the load average "
+        f"shown ({os.cpu_count()} CPUs: a load above that leaves no core free, and the speed-up "
+        "of a second worker is bounded by what the other work leaves). "
+        "To size a cluster: wall ≈ points × (s per point) / workers on idle cores, while the "
+        "points outnumber the workers; a point's cost grows with its cycle's duration (lockstep "
+        "at the host's tick rate) and is several times larger on the electrical model.",
     ]
     text = "\n".join(lines) + "\n"
     print(text)
