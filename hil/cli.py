@@ -36,6 +36,7 @@ COMMANDS = {
     "busload": "worst-case CAN bus load of the bench schedule",
     "check": "bring-up report of a bench on the bus, before any torque",
     "send": "send one bench frame, encoded by the DBC (counter and CRC filled)",
+    "sweep": "run a study file's points (sil or simulate) into one table, on Dask or here",
     "lab": "run a study, benchmark or self-check (hil.lab)",
 }
 
