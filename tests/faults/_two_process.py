@@ -23,6 +23,8 @@ from pathlib import Path
 
 import can
 
+from hil.lab.twoproc import host_profile_copy
+
 ROOT = Path(__file__).resolve().parents[2]
 BUS = "udp_multicast:239.74.163.2"
 HIL = [sys.executable, "-m", "hil"]
@@ -33,9 +35,6 @@ START_S = 240                # a process's start took 44 s here with both cores 
 # means the bench was not scheduled (94 ms once here, other work's SCHED_FIFO processes on both
 # cores): the pair measured the machine and is tried again
 TRIP_LATE_TICKS = 10
-
-sys.path.insert(0, str(ROOT / "tools"))
-from twoproc import host_profile_copy  # noqa: E402
 
 
 def wait_for(predicate, timeout: float, what: str):
