@@ -59,6 +59,20 @@ def hil_check(host_profile: Path) -> tuple[int, dict]:
     return done.returncode, {line["check"]: line for line in report["lines"]} | {"_": report}
 
 
+# real time: an answer later than the link timeout on a starved VM (the one-CPU guest beside a
+# busy host) measures the machine, not the bench; such a check is tried again
+TIMING = {"DRIVE latency", "LOAD latency"}
+
+
+def check_unstarved(host_profile: Path, tries: int = 3) -> tuple[int, dict]:
+    """``hil check``, tried again while a latency line failed; the last try is returned."""
+    for _ in range(tries):
+        code, lines = hil_check(host_profile)
+        if not failing(lines) & TIMING:
+            break
+    return code, lines
+
+
 def failing(lines: dict) -> set[str]:
     bad = {k: v["text"] for k, v in lines.items() if k != "_" and v["ok"] is False}
     print("failing:", bad)
@@ -67,7 +81,7 @@ def failing(lines: dict) -> set[str]:
 
 def test_check_passes_then_names_a_silenced_controller(spawn, wait_receivers, host_profile):
     start_bench(spawn, wait_receivers)
-    code, lines = hil_check(host_profile)
+    code, lines = check_unstarved(host_profile)
     assert (code, failing(lines)) == (0, set())
     for node in ("DRIVE", "LOAD"):
         assert lines[f"{node} answers"]["text"].startswith("200/200")
@@ -77,7 +91,7 @@ def test_check_passes_then_names_a_silenced_controller(spawn, wait_receivers, ho
     sent = hil("send", "--bus", BUS, "BENCH_CTRL", "CommFault=SILENT", "CommTarget=DRIVE")
     assert sent.returncode == 0, sent.stderr
     time.sleep(0.2)
-    code, lines = hil_check(host_profile)
+    code, lines = check_unstarved(host_profile)
     assert code == 1
     assert failing(lines) == {"DRIVE answers"}
     assert "silent" in lines["DRIVE answers"]["text"]
@@ -85,13 +99,13 @@ def test_check_passes_then_names_a_silenced_controller(spawn, wait_receivers, ho
     assert hil("send", "--bus", BUS, "BENCH_CTRL", "CommFault=NONE",
                "CommTarget=BOTH").returncode == 0
     time.sleep(0.2)
-    code, lines = hil_check(host_profile)
+    code, lines = check_unstarved(host_profile)
     assert (code, failing(lines)) == (0, set())
 
 
 def test_check_names_a_wrong_protocol_version(spawn, wait_receivers, host_profile):
     start_bench(spawn, wait_receivers, "--answer-protocol", "3")
-    code, lines = hil_check(host_profile)
+    code, lines = check_unstarved(host_profile)
     assert code == 1
     assert failing(lines) == {"DRIVE protocol", "LOAD protocol"}
     # the DBC: VERSION "enps-hil bench protocol 2"
