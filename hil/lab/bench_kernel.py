@@ -35,6 +35,7 @@ from pathlib import Path
 from hil.bench import kernel
 from hil.bench.model import BenchCommand, BenchModel
 from hil.bench.profile import load_bench
+from hil.lab.benchmarks import machine
 
 DT = 1e-3
 
@@ -129,6 +130,7 @@ import time
 t0 = time.perf_counter()
 from hil.bench.model import BenchCommand, BenchModel
 from hil.bench.profile import load_bench
+from hil.lab.benchmarks import machine
 m = BenchModel(load_bench(), 1e-3, compiled=True)
 t1 = time.perf_counter()
 m.step(m.reset(), BenchCommand(speed_ref=10.0, drive_enable=True))
@@ -248,16 +250,9 @@ def codec_cost(frames: Counter, ticks: int):
 
 
 # -- the report --------------------------------------------------------------------------------
-def _machine():
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} logical cores, Python {platform.python_version()}"
+def _machine() -> str:
+    m = machine()
+    return f"{m['cpu'] or platform.machine()}, {m['cpus']} logical cores, Python {m['python']}"
 
 
 def main(argv=None) -> int:
