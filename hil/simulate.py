@@ -15,7 +15,7 @@ from hil.config import param
 from hil.cycles import Cycle
 from hil.errors import HilError
 from hil.machines.pi import PIGains, pi_step
-from hil.plant import ShipPlant
+from hil.ship.plant import ShipPlant
 from hil.results import CORE_COLUMNS, SignalTable
 from hil.units import m_s_to_kt, rad_s_to_rpm
 

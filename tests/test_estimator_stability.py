@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from hil.lab import estimator_study as es
-from hil.session import open_session
+from hil.session.config import open_session
 
 # 5 s: at rest, ramp to 400 rpm, hold — long enough for an unstable mode (|z| ≈ 1.03–1.07 per
 # tick, e-fold in 15–35 ticks) to reach the guard, short enough to stay fast

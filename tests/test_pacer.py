@@ -9,7 +9,7 @@ from itertools import repeat
 import numpy as np
 import pytest
 
-from hil.pacer import Pacer
+from hil.replay.pacer import Pacer
 
 S = 1_000_000_000
 

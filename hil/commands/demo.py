@@ -30,9 +30,9 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     # imported here, not at the top: `hil demo --help` should not pay for them (python-can, numpy)
-    from hil.demo import run_demo
+    from hil.session.demo import run_demo
     from hil.rundir import run_folder
-    from hil.session import open_session
+    from hil.session.config import open_session
 
     session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
     out = run_folder(args.out, "demo", session.cycle.name, args.overwrite)

@@ -144,7 +144,7 @@ def run_play(args) -> int:
     from drivers.bus import open_bus
     from hil.errors import ConfigError
     from hil.host.rt import release, request_realtime
-    from hil.pacer import Pacer
+    from hil.replay.pacer import Pacer
     from hil.replay.play import play
     from hil.replay.source import open_trace
     if not args.speed > 0 or args.loop < 1:
@@ -169,7 +169,7 @@ def run_play(args) -> int:
 def run_live(args) -> int:
     from drivers.bus import open_bus
     from hil.errors import ConfigError
-    from hil.pacer import Pacer
+    from hil.replay.pacer import Pacer
     from hil.replay.live import BusPlant, EmulatorPlant, emulator_for, live
     from hil.replay.ticks import Wire
     if not args.speed > 0 or not (args.tol_speed >= 0 and args.tol_torque >= 0):

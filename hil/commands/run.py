@@ -41,9 +41,9 @@ def run(args) -> int:
     from drivers.bus import open_bus, parse_spec
     from drivers.host import HostDrivers
     from hil.report import write_report
-    from hil.runner import host_receive_ids, run_host
+    from hil.session.realtime import host_receive_ids, run_host
     from hil.rundir import run_folder
-    from hil.session import open_session
+    from hil.session.config import open_session
 
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration)

@@ -38,7 +38,7 @@ def run(args) -> int:
     from hil.manifest import started, write_manifest
     from hil.report import write_report
     from hil.rundir import create_run_folder, run_folder
-    from hil.session import open_session
+    from hil.session.config import open_session
 
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration, args.mechanical)
@@ -77,7 +77,7 @@ def sil_run(session, args, out):
     from hil.manifest import trace_record
     from hil.progress import progress_bar
     from hil.record import FrameRecorder
-    from hil.sil import run_sil
+    from hil.session.lockstep import run_sil
 
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)

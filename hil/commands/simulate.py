@@ -6,16 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
-from hil.cycles import load_cycle
-from hil.figures import resistance_figure, time_figures
-from hil.plant import ShipPlant, load_plant
-from hil.progress import progress_bar
-from hil.ship.curves import resistance_table
 from hil.cli import number
 from hil.config import build
-from hil.report import write_report
-from hil.results import run_directory, write_json
-from hil.simulate import SimOptions, simulate
+from hil.simulate import SimOptions
 
 
 def add_parser(sub) -> None:
@@ -36,6 +29,13 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from hil.cycles import load_cycle
+    from hil.progress import progress_bar
+    from hil.report import write_report
+    from hil.results import run_directory, write_json
+    from hil.ship.plant import load_plant
+    from hil.simulate import simulate
+
     plant = load_plant(args.ship)
     cycle = load_cycle(args.cycle, max_speed=plant.max_speed)
     opts = build(SimOptions, {"dt": args.dt, "torque_loop": args.torque_loop}, "command line")
@@ -59,7 +59,7 @@ def run(args) -> int:
     return 0
 
 
-def summarize(plant: ShipPlant, cycle, table, wall: float) -> dict:
+def summarize(plant, cycle, table, wall: float) -> dict:
     peaks = table.peaks()
     return {
         "command": "simulate",
@@ -79,7 +79,10 @@ def _ratio_at_peak_pe(table) -> float:
     return float(table["pe_W"][i] / pa) if pa else float("nan")
 
 
-def write_figures(plant: ShipPlant, table, out: Path) -> None:
+def write_figures(plant, table, out: Path) -> None:
+    from hil.figures import resistance_figure, time_figures
+    from hil.ship.curves import resistance_table
+
     time_figures(table.as_dict(), out, torque_base=plant.rated_torque, title="simulate")
     curve = resistance_table(plant.profile.hull, max_kt=12.0, step_kt=0.1)
     resistance_figure(curve["speed_kt"], curve["rt_N"], out / "fig04_resistance.png")

@@ -31,7 +31,7 @@ from hil.host.config import HostSettings
 from hil.host.inputs import OPERATOR_KINDS, Input, Kind
 from hil.host.reasons import Reason
 from hil.host.supervisor import Decision, Mode, Observation, Supervisor
-from hil.plant import ShipPlant
+from hil.ship.plant import ShipPlant
 from hil.results import CORE_COLUMNS
 from hil.scenario import NO_FAULTS, Scenario
 from hil.units import m_s_to_kt, rad_s_to_rpm, rpm_to_rad_s

@@ -155,7 +155,7 @@ def run_drivers(run: Path) -> HostDrivers:
     """Fresh host drivers with the reception rules a run's host had (from the profiles its
     manifest keeps)."""
     from hil.host.tick import host_drivers
-    from hil.session import session_from_manifest
+    from hil.session.config import session_from_manifest
 
     manifest = run / "manifest.json"
     return host_drivers(session_from_manifest(json.loads(manifest.read_text()),
@@ -212,7 +212,7 @@ def residual(seconds: float, per_tick: int, seed: int, rate: float = 1000.0,
 
     from hil.bench.emulator import Emulator
     from hil.host.tick import HostTick
-    from hil.session import open_session
+    from hil.session.config import open_session
 
     with tempfile.TemporaryDirectory(prefix="babble-") as tmp:
         host_yaml = _host_profile(Path(tmp), rate, link_timeout_ticks)

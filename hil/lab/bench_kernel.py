@@ -168,10 +168,10 @@ def _kernel_env(compiled: bool):
 
 
 def time_sil(scenario, compiled, duration=None):
-    """The lockstep loop of hil.sil.run_sil with a clock around each part of a tick."""
+    """The lockstep loop of hil.session.lockstep.run_sil with a clock around each part of a tick."""
     from hil.bench.emulator import Emulator
     from hil.host.tick import HostTick
-    from hil.session import open_session
+    from hil.session.config import open_session
 
     session = open_session(cycle="maneuver_120s", scenario=scenario, duration=duration)
     host = HostTick(session.settings, session.plant, session.cycle, session.scenario,

@@ -23,8 +23,8 @@ from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
 from hil.host.timing import nearest_rank
 from hil.lab._rows import Row, Skipped, text_table
-from hil.session import open_session
-from hil.sil import run_sil
+from hil.session.config import open_session
+from hil.session.lockstep import run_sil
 
 CYCLE = "maneuver_120s"
 QUICK_S = 15.0       # simulated seconds in --quick
@@ -84,7 +84,7 @@ def measure(quick: bool, work: Path) -> list[Row | Skipped]:
     model = "electrical" if electrical else "mechanical"
     rows: list[Row | Skipped] = [
         Row(f"hil sil {label}, {model} bench, real-time factor (target ≥ 5×)", rtf, "×",
-            "target", TARGET_RTF, source="hil.lab.bench_lockstep (hil.sil.run_sil)"),
+            "target", TARGET_RTF, source="hil.lab.bench_lockstep (hil.session.lockstep.run_sil)"),
         # on a shared VM the wall clock also counts other processes' time slices
         Row(f"hil sil {label}, the same on process CPU time", rtf_cpu, "×", "target", TARGET_RTF,
             source="hil.lab.bench_lockstep (time.process_time)")]

@@ -32,7 +32,7 @@ import can
 from hil.cli import main as hil
 from hil.host.rt import release, request_realtime
 from hil.host.tick import HostTick
-from hil.pacer import Pacer
+from hil.replay.pacer import Pacer
 from hil.replay.check import check
 from hil.replay.play import play
 from hil.replay.runinfo import run_info

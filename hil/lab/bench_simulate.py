@@ -14,7 +14,7 @@ import sys
 import time
 
 from hil.cycles import load_cycle
-from hil.plant import load_plant
+from hil.ship.plant import load_plant
 from hil.simulate import SimOptions, simulate
 
 

@@ -12,7 +12,7 @@ Two views of the same loop, side by side:
   each delay, plus the inertia ratio Jb/(k·Jt) at which the poles leave the unit circle — how far
   the bench is from instability, not only whether it is stable.
 
-Timing of the lockstep loop (hil/sil.py, hil/bench/emulator.py), per tick k: the emulator answers
+Timing of the lockstep loop (hil/session/lockstep.py, hil/bench/emulator.py), per tick k: the emulator answers
 HOST_CMD k with what it measured before stepping (ω_k and the torque T_{k−1} of the previous
 step), then steps ω_k → ω_{k+1} under TL_k. That answer reaches the host at tick k+1+N (N extra
 ticks), so TL_k is computed from ω_{k−1−N} and T_{k−2−N}. The bench's own speed PI sees ω_k
@@ -51,9 +51,9 @@ from hil.bench.emulator import Emulator
 from hil.bench.model import BenchModel
 from hil.compare import compare, reference_run
 from hil.host.tick import HostTick
-from hil.plant import ShipPlant
-from hil.session import Session, open_session
-from hil.sil import run_sil
+from hil.ship.plant import ShipPlant
+from hil.session.config import Session, open_session
+from hil.session.lockstep import run_sil
 from hil.sweep.point import verdict as point_verdict
 from hil.units import rpm_to_rad_s
 

@@ -62,8 +62,8 @@ from hil.host.runtime import HostRuntime
 from hil.host.supervisor import Mode
 from hil.host.tick import HostTick, data_age
 from hil.record import FrameRecorder
-from hil.runner import host_receive_ids
-from hil.session import Session, open_session
+from hil.session.realtime import host_receive_ids
+from hil.session.config import Session, open_session
 
 PROTOCOL = load_protocol()
 ESTOP_ID, HOST_CMD_ID = (PROTOCOL.frame(n).frame_id for n in ("ESTOP", "HOST_CMD"))

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
-from hil.session import open_session
+from hil.session.config import open_session
 
 _PAGE = os.sysconf("SC_PAGE_SIZE")
 

@@ -340,7 +340,7 @@ def measure(a: argparse.Namespace) -> Outcome:
         res.summary = json.loads(summary_path.read_text())
         res.log = asdict(read_log(out / "run" / "frames.blf"))
     if not a.no_sil and res.summary:
-        from hil.session import open_session
+        from hil.session.config import open_session
         res.rated_rpm = open_session(cycle=a.cycle).plant.propulsion.rated_speed_rpm
         res.sil = compare_with_sil(out / "run", sil_dir, res.rated_rpm)
     res.checks = checks(res, a)

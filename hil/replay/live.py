@@ -21,7 +21,7 @@ from typing import Callable, Protocol
 import can
 
 from hil.bench.emulator import Emulator
-from hil.pacer import Pacer, PacerStats
+from hil.replay.pacer import Pacer, PacerStats
 from hil.replay.runinfo import run_info
 from hil.replay.source import TraceCounts, open_trace, with_progress
 from hil.replay.ticks import GroupStats, Wire, group_ticks

@@ -1,7 +1,7 @@
 """``replay play``: put a trace on a bus with its original timing.
 
 Frames are read one at a time, selected and remapped (:mod:`hil.replay.select`) and released by
-:class:`hil.pacer.Pacer` on an absolute schedule (t0 + (ts − ts0)/speed), so late wake-ups do not
+:class:`hil.replay.pacer.Pacer` on an absolute schedule (t0 + (ts − ts0)/speed), so late wake-ups do not
 accumulate. A frame the bus refuses (a full TX queue, an FD frame on a classic bus) is counted,
 not fatal; error frames are never sent. The report gives the achieved timing error. Reading
 stops at a frame whose timestamp is not a time (:mod:`hil.replay.source`), so none reaches the
@@ -17,7 +17,7 @@ from typing import Callable
 import can
 
 from hil.errors import BusError
-from hil.pacer import Pacer, PacerStats
+from hil.replay.pacer import Pacer, PacerStats
 from hil.replay.select import Selection
 from hil.replay.source import TraceCounts, open_trace, with_progress
 

@@ -22,7 +22,7 @@ from hil.host.inputs import Input, from_records
 from hil.host.config import EmulationFile
 from hil.manifest import versions
 from hil.profiles import resolve
-from hil.session import Session, session_from_manifest
+from hil.session.config import Session, session_from_manifest
 
 OVERRIDABLE = {"ship": "", "bench": "", "host": "", "cycle": "cycles", "scenario": "scenarios"}
 # versions whose change can change a recomputed frame (the platform is reported, not blamed)

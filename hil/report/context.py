@@ -19,7 +19,7 @@ EMULATED = ("sil", "run", "demo")
 
 @dataclass
 class RunContext:
-    session: object | None = None              # hil.session.Session, when the manifest rebuilds
+    session: object | None = None              # hil.session.config.Session, when the manifest rebuilds
     notes: list[str] = field(default_factory=list)   # what could not be had, and why
     torque_base: float = float("nan")          # N·m, 1 p.u. of motor torque in the figures
     events: list[tuple[float, str]] = field(default_factory=list)   # (cycle time s, label)
@@ -30,7 +30,7 @@ def run_context(run: RunDir) -> RunContext:
     ctx = RunContext()
     if run.manifest is not None:
         try:
-            from hil.session import session_from_manifest
+            from hil.session.config import session_from_manifest
             ctx.session = session_from_manifest(run.manifest, str(run.path / "manifest.json"))
         except HilError as exc:
             ctx.notes.append(f"the manifest does not rebuild the run's profiles ({exc})")
@@ -55,7 +55,7 @@ def run_context(run: RunDir) -> RunContext:
 def _default_torque_base(ctx: RunContext) -> float:
     """Without a manifest the ship profile is unknown: the default one gives the p.u. base."""
     try:
-        from hil.plant import load_plant
+        from hil.ship.plant import load_plant
         base = load_plant("ship").rated_torque
     except HilError as exc:
         ctx.notes.append(f"no torque base for p.u. figures ({exc})")

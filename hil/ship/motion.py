@@ -24,7 +24,7 @@ from hil.ship.propeller import propeller_loads
 if TYPE_CHECKING:
     from hil.ship.profile import ShipProfile
 
-__all__ = ["ShipParams", "SteadyState", "advance_speed", "ship_acceleration",
+__all__ = ["ShipParams", "SteadyState", "advance_speed", "surge_acceleration", "ship_acceleration",
            "absorbed_power", "quasi_propulsive_coefficient", "steady_state"]
 
 
@@ -60,10 +60,14 @@ def advance_speed(s: ShipParams, vs: Any) -> Any:
     return (1.0 - s.w) * vs
 
 
+def surge_acceleration(s: ShipParams, tp: Any, rt: Any) -> Any:
+    """dVs/dt [m/s²] from eq. 8 with thrust deduction, the resistance given: (Tp (1 − t) − Rt) / m."""
+    return (tp * (1.0 - s.t) - rt) / s.mass_kg
+
+
 def ship_acceleration(params: ShipProfile, vs: Any, tp: Any) -> Any:
-    """dVs/dt [m/s²] from eq. 8 with thrust deduction: (Tp (1 − t) − Rt(Vs)) / m."""
-    s = params.ship
-    return (tp * (1.0 - s.t) - resistance(params.hull, vs)) / s.mass_kg
+    """dVs/dt [m/s²] from eq. 8 at ship speed Vs: :func:`surge_acceleration` with Rt(Vs)."""
+    return surge_acceleration(params.ship, tp, resistance(params.hull, vs))
 
 
 def absorbed_power(omega_rad_s: Any, qp_nm: Any) -> Any:

@@ -30,7 +30,7 @@ def evaluate(inputs: dict) -> dict:
 
 
 def _session(inputs: dict):
-    from hil.session import session_from_manifest
+    from hil.session.config import session_from_manifest
     return session_from_manifest(inputs, "study point")
 
 
@@ -39,7 +39,7 @@ def run_sil_point(inputs: dict) -> dict:
     from hil.bench.emulator import Emulator
     from hil.compare import compare, reference_run
     from hil.host.tick import HostTick
-    from hil.sil import run_sil
+    from hil.session.lockstep import run_sil
 
     session = _session(inputs)
     settings = dataclasses.replace(session.settings, signals_every=1)

@@ -44,7 +44,7 @@ import yaml
 from hil.config import load_yaml
 from hil.errors import ConfigError
 from hil.profiles import resolve
-from hil.session import SOURCE_KINDS, session_from_manifest
+from hil.session.config import SOURCE_KINDS, session_from_manifest
 
 COMMANDS = ("sil", "simulate")
 ESTIMATORS = ("model", "derivative")

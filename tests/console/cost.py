@@ -5,7 +5,7 @@ the same fields, an empty drain, a tick without a console (medians of 7 x 2,000)
 """
 import json, timeit, statistics
 from hil.console.link import HostLink, FIELDS
-from hil.session import open_session
+from hil.session.config import open_session
 from hil.host.tick import HostTick
 s = open_session(mechanical=True)
 host = HostTick(s.settings, s.plant, s.cycle, s.scenario)

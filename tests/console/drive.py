@@ -21,12 +21,14 @@ from pathlib import Path
 import can
 import yaml
 
+from drivers.dbc import load_protocol
+
 ROOT = Path(__file__).resolve().parents[2]
 BUS = "udp_multicast:239.74.163.2"
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-ESTOP_ID = 0x10
+ESTOP_ID = load_protocol().frame("ESTOP").frame_id
 THROTTLE_RPM = 100
 
 

@@ -9,7 +9,7 @@ import socket
 from hil.console.link import DRAIN_MAX, FIELDS, HostLink, operator_input, unpack_snapshot
 from hil.host.inputs import Kind
 from hil.host.tick import HostTick
-from hil.session import open_session
+from hil.session.config import open_session
 
 
 def test_operator_input_takes_well_formed_messages_only():

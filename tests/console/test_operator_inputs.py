@@ -1,4 +1,4 @@
-"""The operator's inputs through the host tick, in lockstep with the emulator (hil.sil): each
+"""The operator's inputs through the host tick, in lockstep with the emulator (hil.session.lockstep): each
 acts at its tick as the profile's limits say, a refused one changes nothing and says why, and
 the same inputs given back (as replay does, from the manifest's records) give the same run.
 
@@ -20,8 +20,8 @@ from hil.host.inputs import Input, Kind, from_records, records
 from hil.host.reasons import Reason
 from hil.host.tick import HostTick
 from hil.record import FrameRecorder
-from hil.session import open_session
-from hil.sil import run_sil
+from hil.session.config import open_session
+from hil.session.lockstep import run_sil
 from hil.units import rad_s_to_rpm
 
 ROOT = Path(__file__).resolve().parents[2]

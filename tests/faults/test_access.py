@@ -15,7 +15,7 @@ from drivers.harness import Harness
 from drivers.host import HostDrivers
 from hil.cli import main
 from hil.errors import ConfigError, HilError
-from hil.session import session_from_manifest
+from hil.session.config import session_from_manifest
 
 
 @pytest.fixture(scope="module")

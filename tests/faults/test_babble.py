@@ -23,6 +23,7 @@ import pytest
 from hil.lab import fault_matrix as fm
 from drivers.bench_node import BenchNode
 from drivers.bus import open_bus
+from drivers.dbc import load_protocol
 from drivers.host import HostDrivers
 from drivers.receiver import Verdict
 from hil.host.tick import host_drivers
@@ -99,14 +100,16 @@ def _field(data: bytes, start: int, length: int, signed: bool) -> int:
 
 # (start, length, signed, raw min, raw max) of the range-limited fields, from the DBC tables
 # in drivers/README.md (min/max divided by the scale, offset removed)
+# frame IDs by name from the DBC; the layouts below are typed from the tables on purpose
+ID = {name: load_protocol().frame(name).frame_id for name in ("DRIVE_FB", "DRIVE_FB2", "LOAD_FB")}
 RANGES = {
-    0x180: [(12, 4, False, 0, 4), (32, 16, True, -30000, 30000), (48, 16, True, -30000, 30000)],
-    0x190: [(12, 4, False, 0, 4), (24, 13, True, -4000, 4000), (37, 11, True, -1000, 1000),
+    ID["DRIVE_FB"]: [(12, 4, False, 0, 4), (32, 16, True, -30000, 30000), (48, 16, True, -30000, 30000)],
+    ID["LOAD_FB"]: [(12, 4, False, 0, 4), (24, 13, True, -4000, 4000), (37, 11, True, -1000, 1000),
             (48, 16, True, -30000, 30000)],
-    0x181: [(12, 8, False, 0, 240), (28, 12, True, -2000, 2000), (40, 12, True, -2000, 2000),
+    ID["DRIVE_FB2"]: [(12, 8, False, 0, 240), (28, 12, True, -2000, 2000), (40, 12, True, -2000, 2000),
             (52, 11, False, 0, 2000)],
 }
-DATA_ID = {0x180: 0xB180, 0x181: 0xB181, 0x190: 0xB190}   # E2EDataID = 0xB000 + frame ID
+DATA_ID = {i: 0xB000 + i for i in ID.values()}   # docs/design/protocol.md: E2EDataID = 0xB000 + frame ID
 
 
 def _p_range(frame_id: int) -> float:
@@ -146,10 +149,10 @@ def test_random_frames_pass_the_reception_rules_only_at_the_e2e_profile_1_rate()
 # the field holds), newer than the one the last frame taken of that ID answered. Conditioned on
 # a good CRC (set with the independent CRC above), a random payload is then taken with
 # probability p_range / 16 * (commands still allowed) / 256; the allowed set is tracked here.
-ECHO_START = {0x180: 16, 0x181: 20, 0x190: 16}   # bench.dbc: SG_ TickEcho start bits
+ECHO_START = {ID["DRIVE_FB"]: 16, ID["DRIVE_FB2"]: 20, ID["LOAD_FB"]: 16}   # bench.dbc: TickEcho start bits
 # bench.dbc CycleTicks; DRIVE_FB2 answers only the commands whose Tick is a multiple of it (its
 # comment there), and the ticks here stay below the 16-bit wrap
-PERIOD = {0x180: 1, 0x181: 10, 0x190: 1}
+PERIOD = {ID["DRIVE_FB"]: 1, ID["DRIVE_FB2"]: 10, ID["LOAD_FB"]: 1}
 
 
 @pytest.mark.parametrize("timeout", [3, 12])
@@ -226,8 +229,8 @@ def test_a_backlog_of_garbage_before_the_first_tick_is_classified_again_as_the_h
     # takes none, and classifying its recording again must say the same
     from hil.bench.emulator import Emulator
     from hil.bench.process import poll
-    from hil.runner import host_receive_ids, run_host
-    from hil.session import open_session
+    from hil.session.realtime import host_receive_ids, run_host
+    from hil.session.config import open_session
 
     s = open_session(cycle="maneuver_120s", duration=0.5, mechanical=True)
     emu = Emulator(s.bench, s.settings.dt)

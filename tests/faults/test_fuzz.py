@@ -19,7 +19,7 @@ from drivers.dbc import load_protocol
 from drivers.host import HostDrivers
 from hil.cli import main
 from hil.errors import ConfigError
-from hil.session import open_session
+from hil.session.config import open_session
 
 PROTOCOL = load_protocol()
 IDS = [f.frame_id for f in PROTOCOL.frames]

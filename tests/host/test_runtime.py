@@ -18,8 +18,8 @@ from hil.bench.emulator import Emulator
 from hil.bench.process import poll
 from hil.host.supervisor import Mode
 from hil.replay.check import check
-from hil.runner import host_receive_ids, run_host
-from hil.session import open_session
+from hil.session.realtime import host_receive_ids, run_host
+from hil.session.config import open_session
 
 PROTOCOL = load_protocol()
 ESTOP, HOST_CMD = (

@@ -181,8 +181,8 @@ def test_stop_request_is_fed_back_at_its_tick(run):
     from hil.host.tick import HostTick
     from hil.manifest import manifest as make_manifest
     from hil.record import FrameRecorder
-    from hil.session import session_from_manifest
-    from hil.sil import run_sil
+    from hil.session.config import session_from_manifest
+    from hil.session.lockstep import run_sil
     from hil.bench.emulator import Emulator
     m = manifest(run)
     s = session_from_manifest(m)

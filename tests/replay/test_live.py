@@ -13,7 +13,7 @@ from replay_helpers import RAMP_START_S, frames, manifest, run_tick
 from drivers.dbc import load_protocol
 from hil.bench.emulator import Emulator
 from hil.cli import main
-from hil.pacer import Pacer
+from hil.replay.pacer import Pacer
 from hil.profiles import resolve
 from hil.replay.live import BusPlant, EmulatorPlant, emulator_for, live
 from hil.replay.ticks import Wire

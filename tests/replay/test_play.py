@@ -1,6 +1,6 @@
 """replay play: every selected frame reaches the bus, in order, on the recorded schedule.
 
-Timing runs on a fake clock (hil.pacer's injectable clock and sleep), so the schedule is checked
+Timing runs on a fake clock (hil.replay.pacer's injectable clock and sleep), so the schedule is checked
 exactly: the expected elapsed time is the trace's own span (python-can's LogReader) / speed."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 from replay_helpers import frames
 
 from hil.cli import main
-from hil.pacer import Pacer
+from hil.replay.pacer import Pacer
 from hil.replay.play import play
 from hil.replay.select import Selection, parse_window, sender_ids
 from drivers.dbc import load_protocol

@@ -140,8 +140,8 @@ def _run_with_backlog(late_run, out: Path, backlog: list) -> None:
     from hil.host.tick import HostTick
     from hil.manifest import manifest as make_manifest
     from hil.record import FrameRecorder
-    from hil.session import session_from_manifest
-    from hil.sil import run_sil
+    from hil.session.config import session_from_manifest
+    from hil.session.lockstep import run_sil
     m = json.loads((late_run / "manifest.json").read_text())
     s = session_from_manifest(m)
     host = HostTick(s.settings, s.plant, s.cycle, s.scenario, duration=m["options"]["duration"])

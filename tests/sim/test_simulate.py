@@ -9,7 +9,7 @@ import pytest
 
 from hil.cli import main
 from hil.cycles import load_cycle
-from hil.plant import load_plant
+from hil.ship.plant import load_plant
 from hil.results import read_csv
 from hil.ship.motion import steady_state
 from hil.simulate import SimOptions, simulate, speed_gains

@@ -2,7 +2,7 @@
 
 import dataclasses
 
-from hil.session import session_from_manifest
+from hil.session.config import session_from_manifest
 from hil.sweep.study import code_version, load_study, point_key
 
 BASE = "base: {command: sil, mechanical: true, duration: 2}\n"

@@ -13,7 +13,7 @@ from hil.bench.profile import BenchParams, load_bench
 from hil.cycles import Cycle, load_cycle
 from hil.errors import ConfigError
 from hil.host.config import HostSettings, host_settings, load_host_file
-from hil.plant import ShipPlant
+from hil.ship.plant import ShipPlant
 from hil.profiles import resolve
 from hil.scenario import NO_FAULTS, Scenario, load_scenario
 from hil.ship.profile import load_ship

@@ -1,5 +1,5 @@
 """The full-scale ship plant as the host and the reference simulation step it: propeller ↔ hull
-↔ ship motion at a given shaft speed. Floats in, floats out (the per-tick path)."""
+↔ ship motion (eq. 7-8 of :mod:`hil.ship.motion`) at a given shaft speed. Floats in, floats out."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from hil.ship.hull import resistance
+from hil.ship.motion import advance_speed, surge_acceleration
 from hil.ship.profile import ShipProfile, load_ship
 from hil.ship.propeller import propeller_loads
 
@@ -19,10 +20,7 @@ class ShipPlant:
     def __init__(self, profile: ShipProfile):
         self.profile = profile
         self.propulsion = profile.propulsion
-        self._prop, self._hull = profile.propeller, profile.hull
-        self._one_minus_w = 1.0 - profile.ship.w
-        self._one_minus_t = 1.0 - profile.ship.t
-        self._inv_mass = 1.0 / profile.ship.mass_kg
+        self._prop, self._hull, self._ship = profile.propeller, profile.hull, profile.ship
         self._diameter = profile.propeller.D
         # J is reported only while the shaft turns at more than 5 % of its rated speed: near
         # standstill with way on it grows without bound and says nothing useful
@@ -38,7 +36,7 @@ class ShipPlant:
 
     def forces(self, omega: float, vs: float) -> tuple[float, float, float, float]:
         """(Tp, Qp, Rt, J) at shaft speed ω (rad/s) and ship speed Vs (m/s)."""
-        va = self._one_minus_w * vs
+        va = advance_speed(self._ship, vs)
         tp, qp = propeller_loads(self._prop, omega, va)
         rt = resistance(self._hull, vs)
         n = omega / _TWO_PI
@@ -48,7 +46,7 @@ class ShipPlant:
     def ship_speed_step(self, vs: float, tp: float, rt: float, dt: float) -> float:
         """Eq. 8 with thrust deduction, explicit Euler over dt (the ship's time constant is tens
         of seconds, the step at most 0.1 s)."""
-        return vs + dt * (tp * self._one_minus_t - rt) * self._inv_mass
+        return vs + dt * surge_acceleration(self._ship, tp, rt)
 
 def load_plant(ship: str | Path | None = None) -> ShipPlant:
     """The plant of a ship profile given by name or path (default: profiles/ship.yaml)."""

@@ -19,7 +19,7 @@ from hil.host.tick import HostTick
 from hil.manifest import finished, started, write_manifest
 from hil.results import read_csv, write_json
 from hil.rundir import create_run_folder
-from hil.session import Session
+from hil.session.config import Session
 from hil.units import m_s_to_kt, rad_s_to_rpm
 
 

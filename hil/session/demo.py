@@ -26,8 +26,8 @@ from hil.errors import BusError
 from hil.figures import overlay_figure, time_figures
 from hil.report import write_report
 from hil.results import read_csv, write_json
-from hil.runner import host_receive_ids, run_host
-from hil.session import Session
+from hil.session.realtime import host_receive_ids, run_host
+from hil.session.config import Session
 
 VCAN = "vcan0"
 
