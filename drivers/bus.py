@@ -20,7 +20,7 @@ from typing import Iterable
 
 import can
 
-from hil.errors import BusError
+from drivers.errors import BusError
 
 STANDARD_MASK = 0x7FF
 

@@ -18,10 +18,12 @@ never during a run) are left out of the steady-state load.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from hil.errors import ConfigError
+from drivers.errors import ConfigError
 
-from drivers.dbc import Protocol, load_protocol
+if TYPE_CHECKING:
+    from drivers.dbc import Protocol
 
 DEFAULT_LIMIT = 0.7
 
@@ -54,7 +56,9 @@ class BusLoad:
 def bus_load(rate_hz: float, bitrate: int | None = None,
              protocol: Protocol | None = None) -> BusLoad:
     """Worst-case load of the cyclic frames at host rate ``rate_hz`` (bitrate: DBC default)."""
-    protocol = protocol if protocol is not None else load_protocol()
+    if protocol is None:  # cantools (and python-can) load only when a load is computed
+        from drivers.dbc import load_protocol
+        protocol = load_protocol()
     bitrate = bitrate if bitrate is not None else protocol.baudrate
     if not rate_hz > 0:
         raise ConfigError("--rate", None, f"must be positive, got {rate_hz}")

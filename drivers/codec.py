@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from typing import Any, Callable, Mapping
 
-from hil.errors import ProtocolError
+from drivers.errors import ProtocolError
 
 from drivers import e2e
 from drivers.dbc import CRC_SIGNAL, FrameSpec, Protocol, SignalSpec, load_protocol

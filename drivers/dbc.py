@@ -24,7 +24,7 @@ from typing import Mapping
 
 import cantools
 
-from hil.errors import ProtocolError
+from drivers.errors import ProtocolError
 
 BENCH_DBC = Path(__file__).with_name("bench.dbc")
 CRC_SIGNAL = "CRC"

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import can
 
-from hil.errors import ProtocolError
+from drivers.errors import ProtocolError
 
 from drivers.codec import Codec, FrameCodec
 from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, SignalSpec, load_protocol

@@ -24,7 +24,7 @@ from typing import Mapping
 
 import can
 
-from hil.errors import ProtocolError
+from drivers.errors import ProtocolError
 
 from drivers.codec import Codec, Values
 from drivers.mapping import Binding, DriverMapping, load_mapping

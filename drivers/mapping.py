@@ -30,8 +30,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from hil.config import load_yaml
-from hil.errors import ConfigError, ProtocolError
+from drivers.yamlfile import load_yaml
+from drivers.errors import ConfigError, ProtocolError
 
 from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, load_protocol
 from drivers.si import si_factor

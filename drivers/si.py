@@ -7,16 +7,19 @@ says what an rpm is.
 
 from __future__ import annotations
 
-from hil.errors import ProtocolError
-from hil.units import rpm_to_rad_s
+import math
+
+from drivers.errors import ProtocolError
+
+_RAD_S_PER_RPM = 2.0 * math.pi / 60.0   # one revolution a minute
 
 # unit string as written in a DBC → (SI unit, factor to SI)
 UNITS: dict[str, tuple[str, float]] = {
     "": ("", 1.0),
     "-": ("", 1.0),
     "tick": ("tick", 1.0),
-    "rpm": ("rad/s", rpm_to_rad_s(1.0)),
-    "1/min": ("rad/s", rpm_to_rad_s(1.0)),
+    "rpm": ("rad/s", _RAD_S_PER_RPM),
+    "1/min": ("rad/s", _RAD_S_PER_RPM),
     "rad/s": ("rad/s", 1.0),
     "N.m": ("N.m", 1.0),
     "Nm": ("N.m", 1.0),

@@ -7,7 +7,7 @@ raise :class:`~hil.errors.ConfigError` naming the file and the dotted key. Every
 lower and an upper bound (tests/test_config.py walks the profiles to hold it), so no value can
 overflow a computation, allocate without limit or switch a safety check off by being huge.
 :func:`check_number` is the same check for one value; the command line's bounded-number type
-(hil.cli.number) uses it. :func:`load_yaml` refuses a key given twice in one mapping.
+(hil.cli.number) uses it. :func:`load_yaml` (from drivers.yamlfile) refuses a key given twice.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ import typing
 from pathlib import Path
 from typing import Any, Literal, Mapping, TypeVar
 
-import yaml
 
+from drivers.yamlfile import load_yaml  # noqa: F401 (re-exported: the profiles read YAML through here)
 from hil.errors import ConfigError
 
 T = TypeVar("T")
@@ -47,53 +47,6 @@ def param(default: Any = dataclasses.MISSING, *, unit: str = "", gt: float | Non
     if isinstance(default, (list, dict)):
         raise ValueError("use a tuple or a default_factory-free immutable default")
     return dataclasses.field(default=default, metadata=meta)
-
-
-class _DuplicateKey(yaml.YAMLError):
-    pass
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader refusing a key given twice in one mapping: YAML says keys are unique, and
-    PyYAML would keep the last one without a word."""
-
-    def construct_mapping(self, node, deep=False):
-        if isinstance(node, yaml.MappingNode):
-            seen: dict = {}
-            for key_node, _ in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":
-                    continue  # '<<: *base' is meant to be overridden
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    first = seen.setdefault(key, key_node)
-                except TypeError:
-                    continue  # unhashable: SafeLoader refuses it itself
-                if first is not key_node:
-                    raise _DuplicateKey(f"key {key!r} given twice (lines {first.start_mark.line + 1} "
-                                        f"and {key_node.start_mark.line + 1})")
-        return super().construct_mapping(node, deep)
-
-
-def load_yaml(path: str | Path) -> Any:
-    """Read a YAML file safely (no Python object tags); errors name the file and line."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(path, None, "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(path, None, f"cannot read: {exc}") from None
-    try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
-    except _DuplicateKey as exc:
-        raise ConfigError(path, None, str(exc)) from None
-    except ValueError as exc:  # an integer of more digits than Python converts
-        raise ConfigError(path, None, f"not valid YAML: {exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}: " if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(path, None, f"not valid YAML: {where}{problem}") from None
 
 
 def build(cls: type[T], data: Any, path: str | Path, key: str = "") -> T:
