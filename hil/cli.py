@@ -14,6 +14,7 @@ import dataclasses
 import importlib
 import sys
 import typing
+from pathlib import Path
 from typing import Callable
 
 from hil import __version__
@@ -130,7 +131,7 @@ def number(kind: type = float, *, like: tuple[type, str] | None = None, unit: st
 
 
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
-    """The profiles of a host session (hil.session.open_session), spelled once for sil and run."""
+    """The profiles of a host session (hil.session.config.open_session), spelled once for sil and run."""
     parser.add_argument("--cycle", default="maneuver_120s", help="navigation cycle (default: maneuver_120s)")
     parser.add_argument("--scenario", default=None, help="fault scenario (name or YAML path)")
     parser.add_argument("--ship", default="ship", help="ship profile (default: profiles/ship.yaml)")
@@ -162,3 +163,15 @@ def add_bus_argument(parser: argparse.ArgumentParser, required: bool = False) ->
              "virtual:bench, pcan:PCAN_USBBUS1@500000; omitted: python-can's config file "
              "and CAN_INTERFACE/CAN_CHANNEL environment variables",
     )
+
+
+def plot_file(text: str) -> Path:
+    """argparse type of a --plot FILE: a name whose extension matplotlib can write."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = Path(text).suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise argparse.ArgumentTypeError(f"cannot draw to {text!r}: give a file ending in "
+                                         f"{', '.join('.' + f for f in sorted(formats))}")
+    return Path(text)

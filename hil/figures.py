@@ -55,20 +55,6 @@ def time_figures(cols: Columns, out: Path, torque_base: float, title: str = "",
     return paths
 
 
-def plot_file(text: str) -> Path:
-    """argparse type of a --plot FILE: a name whose extension matplotlib can write."""
-    import argparse
-
-    from matplotlib.backend_bases import FigureCanvasBase
-
-    formats = FigureCanvasBase.get_supported_filetypes()
-    suffix = Path(text).suffix.lower().lstrip(".")
-    if suffix not in formats:
-        raise argparse.ArgumentTypeError(f"cannot draw to {text!r}: give a file ending in "
-                                         f"{', '.join('.' + f for f in sorted(formats))}")
-    return Path(text)
-
-
 def save(fig, path: Path, **kwargs) -> Path:
     """Write a figure and close it; a path that cannot be written is a one-line ConfigError."""
     from hil.errors import ConfigError

@@ -13,7 +13,8 @@ HEAVY = ("matplotlib", "scipy", "asammdf")
 
 
 @pytest.mark.parametrize("argv", [[], ["sil"], ["run"], ["replay"], ["demo"], ["monitor"],
-                                  ["report"], ["lab"]])
+                                  ["report"], ["lab"], ["bench"], ["busload"],
+                                  ["simulate"], ["propeller"], ["resistance"]])
 def test_help_imports_no_heavy_library(argv):
     code = ("import sys; from hil.cli import build_parser, _command; "
             f"build_parser(_command({argv!r})).format_help(); "

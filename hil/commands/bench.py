@@ -5,17 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from drivers.bus import open_bus
-from drivers.dbc import load_protocol
-from hil.bench.emulator import Emulator
-from hil.bench.process import serve
-from hil.bench.profile import load_bench
 from hil.cli import add_bus_argument, cpu_index, number
 from hil.cycles import MAX_CYCLE_S
 from hil.host.config import HostFile, load_host_file
-from hil.host.rt import release, request_realtime
 from hil.profiles import resolve
-from hil.scenario import NO_FAULTS, load_scenario
 
 
 # A watchdog slower than a second leaves the shaft driven that long by a host that has died.
@@ -63,6 +56,14 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from drivers.bus import open_bus
+    from drivers.dbc import load_protocol
+    from hil.bench.emulator import Emulator
+    from hil.bench.process import serve
+    from hil.bench.profile import load_bench
+    from hil.host.rt import release, request_realtime
+    from hil.scenario import NO_FAULTS, load_scenario
+
     bench = load_bench(resolve(args.bench, ""))
     if args.mechanical:
         from dataclasses import replace

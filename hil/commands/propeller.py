@@ -6,11 +6,8 @@ import argparse
 import dataclasses
 import sys
 
-from hil.cli import number
+from hil.cli import number, plot_file
 from hil.config import build
-from hil.figures import plot_file
-from hil.ship.curves import open_water_table
-from hil.ship.profile import load_ship
 from hil.ship.propeller import PropellerParams
 
 
@@ -36,6 +33,9 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from hil.ship.curves import open_water_table
+    from hil.ship.profile import load_ship
+
     prop = load_ship(args.ship).propeller
     overrides = {k: v for k, v in (("Z", args.z), ("pd", args.pd), ("ae_a0", args.ae))
                  if v is not None}

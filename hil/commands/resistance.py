@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.cli import number
-from hil.figures import plot_file
-from hil.ship.curves import resistance_table
-from hil.ship.profile import load_ship
+from hil.cli import number, plot_file
 
 
 def add_parser(sub) -> None:
@@ -31,6 +28,9 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from hil.ship.curves import resistance_table
+    from hil.ship.profile import load_ship
+
     hull = load_ship(args.ship).hull
     table = resistance_table(hull, args.max_kt, args.step_kt)
     out = sys.stdout

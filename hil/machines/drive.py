@@ -57,7 +57,6 @@ from enum import IntEnum
 from typing import Literal
 
 import numpy as np
-from scipy.linalg import expm
 
 from hil.config import param
 from hil.machines.current_refs import torque_capability
@@ -203,6 +202,7 @@ class DriveModel:
         aug = np.zeros((2 * q, 2 * q))
         aug[:q, :q] = -self.m.rs * proj * h
         aug[:q, q:] = proj * h
+        from scipy.linalg import expm  # only when a drive is built: keeps --help light
         ex = expm(aug)
         tup = lambda a: tuple(tuple(float(v) for v in row) for row in a)   # noqa: E731
         return idx, tup(ex[:q, :q]), tup(ex[:q, q:]), tup(laa)

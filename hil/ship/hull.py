@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from hil.config import bounds, param
 from hil.units import KNOT_M_S
@@ -96,7 +95,8 @@ class HullParams:
             raise ValueError(f"{what} must increase strictly")
         if len(xs) == 1:
             slopes = (0.0,)
-        else:
+        else:  # scipy only here, when a profile is built: its import is most of a --help's time
+            from scipy.interpolate import PchipInterpolator
             slopes = tuple(float(d) for d in PchipInterpolator(xs, ys).derivative()(xs))
         object.__setattr__(self, "_x", xs)
         object.__setattr__(self, "_y", ys)

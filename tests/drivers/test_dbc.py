@@ -13,24 +13,35 @@ from hil.errors import ProtocolError
 
 from drivers.dbc import BENCH_DBC, load_protocol
 
-# docs/design/protocol.md frame table: ID, name, sender -> receivers, cyclic or event; plus
-# HOST_RECEIPT, protocol 2's addition: for bus recorders, no controller receives it; and the
-# version query of the bring-up check with its two answers (event frames).
-# The IDs are typed here on purpose: this table is the independent check of the DBC against
-# the documented protocol. Everywhere else a frame ID is read from the DBC by name
-# (drivers.dbc.load_protocol().frame(NAME).frame_id).
-PROTOCOL_TABLE = {
-    0x010: ("ESTOP", {"HOST"}, {"DRIVE", "LOAD"}, False),
-    0x080: ("HOST_CMD", {"HOST"}, {"DRIVE", "LOAD"}, True),
-    0x081: ("HOST_RECEIPT", {"HOST"}, set(), True),
-    0x180: ("DRIVE_FB", {"DRIVE"}, {"HOST"}, True),
-    0x181: ("DRIVE_FB2", {"DRIVE"}, {"HOST"}, True),
-    0x190: ("LOAD_FB", {"LOAD"}, {"HOST"}, True),
-    0x7D0: ("VERSION_REQ", {"HOST"}, {"DRIVE", "LOAD"}, False),
-    0x7D1: ("DRIVE_VERSION", {"DRIVE"}, {"HOST"}, False),
-    0x7D2: ("LOAD_VERSION", {"LOAD"}, {"HOST"}, False),
-    0x7E0: ("BENCH_CTRL", {"HARNESS"}, {"DRIVE", "LOAD"}, False),
-}
+PROTOCOL_MD = Path(__file__).resolve().parents[2] / "docs" / "design" / "protocol.md"
+# who the table names → DBC nodes: the emulator plays both controllers; bus recorders only listen
+NODE = {"host": {"HOST"}, "drive": {"DRIVE"}, "load": {"LOAD"}, "test harness": {"HARNESS"},
+        "emulator": {"DRIVE", "LOAD"}, "bus recorders": set()}
+
+
+def documented_frames() -> dict[int, tuple[str, set, set, bool]]:
+    """The frame table of docs/design/protocol.md ("Frames"): ID → (name, senders, receivers,
+    cyclic), the independent statement of the protocol the DBC is checked against. A row may
+    pair several IDs with as many frames sent by as many nodes (the version answers)."""
+    text = PROTOCOL_MD.read_text(encoding="utf-8").split("## Frames", 1)[1].split("\n## ", 1)[0]
+    table = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 5 or not cells[0].startswith("0x"):
+            continue
+        ids = [int(i, 16) for i in cells[0].split(",")]
+        names = [n.strip() for n in cells[1].split(",")]
+        src, dst = (side.split(",") for side in cells[2].split("→"))
+        senders = [NODE[n.strip()] for n in src]
+        receivers = set().union(*(NODE[n.strip()] for n in dst))
+        cyclic = cells[3].startswith("every")
+        for i, (frame_id, name) in enumerate(zip(ids, names, strict=True)):
+            sender = senders[i] if len(senders) == len(ids) else senders[0]
+            table[frame_id] = (name, sender, receivers, cyclic)
+    return table
+
+
+PROTOCOL_TABLE = documented_frames()
 
 
 def test_loads_in_cantools_without_warnings():

@@ -23,7 +23,10 @@ from pathlib import Path
 
 import can
 
+from drivers.dbc import load_protocol
 from hil.lab.twoproc import host_profile_copy
+
+HOST_CMD = load_protocol().frame("HOST_CMD").frame_id
 
 ROOT = Path(__file__).resolve().parents[2]
 BUS = "udp_multicast:239.74.163.2"
@@ -83,7 +86,7 @@ def attempt(out: Path) -> dict | str:
     watchdog = int(re.search(r"watchdog (\d+)", text).group(1))
     trip = re.search(r"no HOST_CMD for (\d+) ticks: torque off, gates disabled", text)
     frames = list(can.LogReader(str(run_dir / "frames.blf")))   # readable after a kill -9
-    cmds = sum(1 for m in frames if m.arbitration_id == 0x080 and not m.is_rx)
+    cmds = sum(1 for m in frames if m.arbitration_id == HOST_CMD and not m.is_rx)
     return {"bench_answered": answered, "watchdog_trips": watchdog,
             "watchdog_after_ticks": int(trip.group(1)) if trip else None,
             "logged_commands": cmds, "logged_frames": len(frames), "bench_output": text,

@@ -11,6 +11,7 @@ from dataclasses import replace
 
 import pytest
 
+from beyond_protocol import BeyondProtocol
 from hil.lab import fault_matrix as fm
 from drivers.host import HostDrivers
 
@@ -94,17 +95,7 @@ def test_a_huge_finite_load_is_clamped_then_trips(session, tmp_path):
 
 def test_a_reference_the_protocol_cannot_carry_faults_and_sends_estop(session, tmp_path):
     # a speed reference of 400 rad/s (3820 rpm) is outside SpeedRef's ±3000 rpm
-    class Wild:
-        def __init__(self, c):
-            self._c = c
-
-        def reference(self, t):
-            return 400.0 if t > 1.0 else self._c.reference(t)
-
-        def __getattr__(self, name):
-            return getattr(self._c, name)
-
-    host, sent = _run(session, tmp_path, cycle=Wild(session.cycle))
+    host, sent = _run(session, tmp_path, cycle=BeyondProtocol(session.cycle))
     assert host.mode.name == "FAULT" and "outside the bench protocol" in host.reason
     assert all(abs(c["SpeedRef"]) <= 3000 for c in _commands(sent))
     fault_at = next(t for t, text in host.events if "FAULT" in text)

@@ -17,14 +17,15 @@ import can
 import cantools
 import pytest
 
+from beyond_protocol import BeyondProtocol
 from hil.bench.emulator import Emulator
 from hil.lab import fault_matrix as fm
 from hil.host.inputs import Input, Kind
 from hil.host.reasons import Reason
 from hil.host.tick import HostTick
 from hil.record import FrameRecorder
-from hil.session import open_session
-from hil.sil import run_sil
+from hil.session.config import open_session
+from hil.session.lockstep import run_sil
 
 ROOT = Path(__file__).resolve().parents[2]
 DBC = cantools.database.load_file(str(ROOT / "drivers" / "bench.dbc"))
@@ -47,19 +48,6 @@ class NaNTorque:
         return getattr(self._p, name)
 
 
-class Wild:
-    """A cycle asking 400 rad/s (3820 rpm; SpeedRef carries ±3000 rpm) after 1 s."""
-
-    def __init__(self, c):
-        self._c = c
-
-    def reference(self, t):
-        return 400.0 if t > 1.0 else self._c.reference(t)
-
-    def __getattr__(self, name):
-        return getattr(self._c, name)
-
-
 CAUSES = {
     "drive silent": (dict(at_onset=fm.arm("silent", "drive")), {}, Reason.DRIVE_LOST, "DRIVE_LOST"),
     "drive reports FAULT": (dict(wire=fm.rewrite("DRIVE_FB", State=3)), {}, Reason.DRIVE_FAULT,
@@ -68,7 +56,7 @@ CAUSES = {
                    "OVERSPEED"),
     "NaN in the ship model": ({}, dict(plant=lambda s: NaNTorque(s.plant, 1200)),
                               Reason.NON_FINITE, "NON_FINITE"),
-    "reference beyond the protocol": ({}, dict(cycle=lambda s: Wild(s.cycle)),
+    "reference beyond the protocol": ({}, dict(cycle=lambda s: BeyondProtocol(s.cycle)),
                                       Reason.ENCODE_REFUSED, "NON_FINITE"),
 }
 

@@ -15,11 +15,12 @@ from pathlib import Path
 import can
 import yaml
 
+from drivers.dbc import load_protocol
 from hil.cli import main
 from hil.replay.check import check
 
 ROOT = Path(__file__).resolve().parents[2]
-HOST_CMD = 0x080                              # drivers/bench.dbc
+HOST_CMD = load_protocol().frame("HOST_CMD").frame_id
 SIL = ["sil", "--mechanical", "--no-figures", "--duration", "1"]
 
 

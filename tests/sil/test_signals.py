@@ -13,10 +13,11 @@ from pathlib import Path
 import can
 import pytest
 
+from drivers.dbc import load_protocol
 from hil.replay.check import check
 
 ROOT = Path(__file__).resolve().parents[2]
-HOST_CMD = 0x080                   # drivers/bench.dbc
+HOST_CMD = load_protocol().frame("HOST_CMD").frame_id
 # a few 16 kB frame containers (hil.record) in the file: some 400 ticks, past RUN at tick 151
 WELL_INTO_RUN_BYTES = 20_000
 FULL_CYCLE_TICKS = 120 * 1000      # maneuver_120s at profiles/host.yaml's 1 kHz

@@ -30,11 +30,14 @@ import can
 import cantools
 import pytest
 
+from drivers.dbc import load_protocol
+
 ROOT = Path(__file__).resolve().parents[2]
 NETNS = ROOT / "tools" / "netns"
 TWOPROC = ["-m", "hil.lab.twoproc"]
 RATE_HZ = 1000                         # profiles/host.yaml, the shipped rate
-HOST_CMD, DRIVE_FB, LOAD_FB = 0x080, 0x180, 0x190   # drivers/bench.dbc
+PROTOCOL = load_protocol()
+HOST_CMD, DRIVE_FB, LOAD_FB = (PROTOCOL.frame(n).frame_id for n in ("HOST_CMD", "DRIVE_FB", "LOAD_FB"))
 LINK_TIMEOUT_TICKS = 50
 TOLERANT = ["--link-timeout-ticks", str(LINK_TIMEOUT_TICKS), "--watchdog-ms", "200"]
 
@@ -151,7 +154,7 @@ def test_a_short_run_at_1_khz_loses_no_frame_and_completes(netns, tmp_path):
     # no bad frame on either side
     assert set(s["frame_counts"]) == {"GOOD"}, s["frame_counts"]
     assert r["bench_line"].endswith("rejected frames: none"), r["bench_line"]
-    assert set(log["rx_ids"]) == {0x180, 0x181, 0x190}
+    assert set(log["rx_ids"]) == {PROTOCOL.frame(n).frame_id for n in ("DRIVE_FB", "DRIVE_FB2", "LOAD_FB")}
 
 
 def test_killing_the_emulator_is_detected_within_the_timeout_with_the_recording_complete(

@@ -33,6 +33,7 @@ import cantools
 import pytest
 import yaml
 
+from drivers.dbc import load_protocol
 from hil.cli import main as hil_main
 from vcan_helpers import CAN_CHANNEL, Background, receivers, wait_until
 
@@ -50,7 +51,8 @@ RATE_HZ = 200
 LINK_TIMEOUT_TICKS = 100
 # The bench DBC (drivers/bench.dbc), decoded with cantools rather than the project's codec.
 DBC = cantools.database.load_file(str(ROOT / "drivers" / "bench.dbc"))
-HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB = 0x080, 0x180, 0x181, 0x190
+HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB = (load_protocol().frame(n).frame_id
+                                          for n in ("HOST_CMD", "DRIVE_FB", "DRIVE_FB2", "LOAD_FB"))
 FEEDBACK = {DRIVE_FB, DRIVE_FB2, LOAD_FB}
 # A stranger on IDs the DBC does not have: 11-bit, the highest 11-bit ID, and a 29-bit one.
 STRANGERS = [can.Message(arbitration_id=0x123, data=b"\xde\xad\xbe\xef", is_extended_id=False),

@@ -26,6 +26,7 @@ import can
 import pytest
 import yaml
 
+from drivers.dbc import load_protocol
 from hil.cli import main as hil_main
 from vcan_helpers import CAN_CHANNEL, Background, receivers, wait_until
 
@@ -39,8 +40,8 @@ ROOT = Path(__file__).resolve().parents[2]
 BUS = f"socketcan:{CAN_CHANNEL}"
 HIL = [sys.executable, "-m", "hil"]
 RATE_HZ, BENCH_RATE_HZ, DELAY_BENCH_TICKS = 200, 2000, 9
-HOST_CMD = 0x080
-FEEDBACK = {0x180, 0x181, 0x190}            # DRIVE_FB, DRIVE_FB2, LOAD_FB (drivers/bench.dbc)
+HOST_CMD = load_protocol().frame("HOST_CMD").frame_id
+FEEDBACK = {load_protocol().frame(n).frame_id for n in ("DRIVE_FB", "DRIVE_FB2", "LOAD_FB")}
 CYCLE = {"description": "vcan recorder test: 300 rpm in 2 s, hold",
          "points": [[0, 0], [1, 0], [3, 300], [5, 300]]}
 DELAY = {"description": "every answer held 9 emulator ticks",
