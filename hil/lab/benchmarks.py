@@ -174,6 +174,18 @@ def machine() -> dict:
             "root": os.geteuid() == 0 if hasattr(os, "geteuid") else None}
 
 
+def write_page(path: Path, title: str, command: str, body: str) -> None:
+    """A page of docs/measurements: the title, then the date, the machine (with its load
+    average, these machines being shared) and the command that measured it, then ``body``."""
+    m = machine()
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    where = (f"{m['cpu'] or platform.machine()}, {m['cpus']} logical cores, Python {m['python']}, "
+             f"load average (1 min) {m['loadavg_1min']}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"# {title}\n\n- **Date**: {stamp}\n- **Machine**: {where}\n"
+                    f"- **Command**: `{command}`\n\n{body.rstrip()}\n", encoding="utf-8")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,

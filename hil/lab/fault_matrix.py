@@ -824,6 +824,9 @@ def table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
+MEASUREMENT = Path(__file__).resolve().parents[2] / "docs" / "measurements" / "fault-matrix.md"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.lab.fault_matrix",
                                  description=__doc__.split("\n\n")[0],
@@ -832,6 +835,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="cases whose name contains this text")
     ap.add_argument("--no-inject", action="store_true",
                     help="run each case without its fault: the self-check, every row must fail")
+    ap.add_argument("--write", type=Path, nargs="?", const=MEASUREMENT, default=None,
+                    metavar="FILE.md", help="also write the table there (default docs/measurements/fault-matrix.md)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:
@@ -848,7 +853,15 @@ def main(argv=None) -> int:
         print(f"\n{took} without their faults; "
               f"{'every row failed' if not passed else 'PASSED without a fault: ' + ', '.join(passed)}")
         return 1 if passed else 0
-    print(f"\n{took}; {'all as designed' if not bad else 'NOT as designed: ' + ', '.join(bad)}")
+    verdict = f"{took}; {'all as designed' if not bad else 'NOT as designed: ' + ', '.join(bad)}"
+    print(f"\n{verdict}")
+    if args.write is not None:
+        from hil.lab.benchmarks import write_page
+
+        command = " ".join(["python -m hil.lab.fault_matrix", *(argv or sys.argv[1:])])
+        write_page(args.write, "The fault matrix", command,
+                   f"What each column means: [the study](../studies/fault-matrix.md).\n\n"
+                   f"{table(rows)}\n\n{verdict}.")
     return 1 if bad else 0
 
 
