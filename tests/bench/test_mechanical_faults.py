@@ -47,7 +47,8 @@ def test_reconfigured_torque_limit_and_no_ripple(mask):
     fb, torque, _ = _steady(MECH, cmd, mask)
     assert fb.drive.state is DriveMode.FTC and fb.drive.ftc_active
     assert np.allclose(torque, min(cap, P.drive.torque_limit), rtol=1e-12)
-    # the electrical drive, same command: same mean torque (its ripple is < 5 %, issue 3)
+    # the electrical drive, same command: same mean torque (its ripple after reconfiguration
+    # is < 5 %: docs/measurements/torque-ripple.md)
     _, t_elec, _ = _steady(ELEC, cmd, mask)
     assert math.isclose(t_elec.mean(), cap, rel_tol=0.02)
 
