@@ -4,8 +4,17 @@ The emulator process owns the bus; per received frame it calls ``node.receive(ms
 which classifies it with the same reception rules as the host and, for good frames only, calls
 the hooks ``on_command``, ``on_estop``, ``on_bench_ctrl`` (override them, or read
 ``node.command`` / ``node.estop_reason`` / ``node.take_controls()``). It answers each command with
-``node.answer(...)``, which builds DRIVE_FB and LOAD_FB, and DRIVE_FB2 when that command's tick is
-a multiple of DRIVE_FB2's ``CycleTicks``, each with this node's own counters and CRCs.
+``node.answer(...)``: every feedback frame of the mapping that is due at that command's tick
+(each frame every ``CycleTicks`` ticks, every tick when the DBC gives none), each with this
+node's own counters and CRCs.
+
+Frames are read and built by a driver mapping (:mod:`drivers.mapping`, the bench DBC's own by
+default), the same file the host drives the bench through: the node speaks whatever protocol
+the host speaks. A command spread over several frames is complete when the last of them (in
+the mapping's order, which is the host's sending order) arrives; the others keep their last
+good values, as a controller keeps its last setpoint. Without a tick in the command, the node
+counts the commands itself (for the frames' periods). VERSION_REQ and BENCH_CTRL are the bench
+protocol's bring-up and test frames, served when the DBC has them.
 
 Values are SI; the DBC's units come from its unit strings (:mod:`drivers.si`).
 """
@@ -13,13 +22,19 @@ Values are SI; the DBC's units come from its unit strings (:mod:`drivers.si`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
 
 import can
 
 from drivers.codec import Codec, Values
-from drivers.dbc import Protocol, load_protocol
+from drivers.faults import CONTROL_FRAME
+from drivers.mapping import DIMENSIONLESS, DriverMapping, load_mapping
 from drivers.node import Node
-from drivers.si import si_factor
+
+VERSION_QUERY = "VERSION_REQ"
+VERSION_ANSWERS = ("DRIVE_VERSION", "LOAD_VERSION")
+_OFF = {"speed_ref": 0.0, "tl": 0.0, "drive_enable": False, "load_enable": False,
+        "ftc_enable": False}          # a command value whose frame has not arrived yet
 
 
 @dataclass(frozen=True)
@@ -48,39 +63,77 @@ def _name(spec, signal, raw):
 
 
 class BenchNode(Node):
-    """Stands in for the DRIVE and LOAD nodes of the bench DBC."""
+    """Stands in for the controllers a driver mapping talks to (see the module docstring)."""
 
-    def __init__(self, protocol: Protocol | None = None):
-        protocol = protocol if protocol is not None else load_protocol()
+    def __init__(self, mapping: DriverMapping | None = None):
+        self.mapping = m = mapping if mapping is not None else load_mapping()
+        protocol = m.protocol
         codec = Codec(protocol)
-        consumes = [f.name for f in protocol.frames if {"DRIVE", "LOAD"} & set(f.receivers)]
-        sends = [f.name for f in protocol.frames if {"DRIVE", "LOAD"} & set(f.senders)]
-        super().__init__(codec, consumes=consumes, sends=sends)
-        self._k = {  # DBC value → SI factors, by unit string
-            (f, s.name): si_factor(s.unit, f"{f}.{s.name}")
-            for f in consumes + sends for s in codec[f].spec.signals}
-        self._fb2_period = max(codec["DRIVE_FB2"].spec.cycle_ticks, 1)
+        feedback = tuple(dict.fromkeys(m.frames_of("drive") + m.frames_of("load")))
+        extra_in = tuple(f for f in (VERSION_QUERY, CONTROL_FRAME) if protocol.has(f))
+        self._versions = tuple(f for f in VERSION_ANSWERS if protocol.has(f))
+        self.consumes = m.command_frames + m.frames_of("estop") + extra_in
+        super().__init__(codec, consumes=self.consumes, sends=feedback + self._versions)
+        self._command_frames = frozenset(m.command_frames)
+        self._parts: dict[str, Values] = {}        # command frame -> last good values
+        self._sync = m.command_frames[-1]         # its arrival completes a command
+        self._tick = next((b for b in m.command if b.domain == "tick"), None)
+        self._commands = 0
+        self._estop = m.estop[0] if m.estop else None
+        # per feedback frame: its period and, per mapped signal, (signal, section, domain,
+        # how): how is "echo", a value -> raw code table (states), None (an integer) or the
+        # SI factor; the frame's other signals are sent at rest (0 within the DBC range)
+        self._period = {f: max(codec[f].spec.cycle_ticks, 1) for f in feedback}
+        self._plans = {f: self._frame_plan(f) for f in feedback}
+        self._rest = {f: {s.name: _rest(s) for s in codec[f].spec.signals
+                          if s.name in codec[f].inputs
+                          and s.name not in {p[0] for p in self._plans[f]}} for f in feedback}
+        self._answers = sorted(feedback, key=self._period.get)   # the fastest first
+        self._frame_of = {(section, b.domain): b.frame for section in ("drive", "load")
+                          for b in getattr(m, section)}
         self.command: HostCommand | None = None
         self.estop_reason: str | int | None = None
         self._controls: list[BenchControl] = []
         self.version_asked = False
-        self._codes: dict[tuple[str, str], dict[str, int]] = {}
+
+    def _frame_plan(self, frame: str) -> tuple:
+        """What fills ``frame``: its mapped signals, and the tick echo wherever a controller's
+        frame has a signal of its echo's name (the host checks them all, drivers.host)."""
+        plan = []
+        for section in ("drive", "load"):
+            bindings = getattr(self.mapping, section)
+            plan += [self._plan(section, b) for b in bindings if b.frame == frame]
+            echo = next((b for b in bindings if b.domain == "tick_echo"), None)
+            if echo is not None and echo.frame != frame and any(b.frame == frame for b in bindings):
+                sig = next((s for s in self.codec[frame].spec.signals if s.name == echo.signal), None)
+                if sig is not None:
+                    plan.append((sig.name, section, "tick_echo", "echo", 1 << sig.length))
+        return tuple(plan)
+
+    @staticmethod
+    def _plan(section: str, b):
+        if b.domain == "tick_echo":
+            how = "echo"
+        elif b.domain == "state":
+            how = {name: raw for raw, name in b.states.items()}
+        elif b.domain in DIMENSIONLESS:
+            how = None
+        else:
+            how = b.to_si
+        return b.signal, section, b.domain, how, b.modulus
 
     # -- reception hooks ---------------------------------------------------------------------
     def _on_good(self, frame: str, values: Values, tick: int) -> None:
-        if frame == "HOST_CMD":
-            k = self._k
-            self.on_command(HostCommand(
-                tick=int(values["Tick"]), received_tick=tick,
-                speed_ref=values["SpeedRef"] * k[frame, "SpeedRef"],
-                tl=values["LoadTorqueRef"] * k[frame, "LoadTorqueRef"],
-                drive_enable=bool(values["DriveEnable"]), load_enable=bool(values["LoadEnable"]),
-                ftc_enable=bool(values["FtcEnable"])))
-        elif frame == "ESTOP":
-            self.on_estop(_name(self.codec[frame].spec, "Reason", values["Reason"]), tick)
-        elif frame == "VERSION_REQ":
+        if frame in self._command_frames:
+            self._parts[frame] = values
+            if frame == self._sync:
+                self.on_command(self._assemble(tick))
+        elif self._estop is not None and frame == self._estop.frame:
+            self.on_estop(_name(self.codec[frame].spec, self._estop.signal,
+                                values[self._estop.signal]), tick)
+        elif frame == VERSION_QUERY:
             self.version_asked = True
-        elif frame == "BENCH_CTRL":
+        elif frame == CONTROL_FRAME:
             spec = self.codec[frame].spec
             self.on_bench_ctrl(BenchControl(
                 received_tick=tick,
@@ -89,8 +142,22 @@ class BenchNode(Node):
                 comm_param=int(values["CommParam"]), comm_duration=int(values["CommDuration"]),
                 open_phase_mask=int(values["OpenPhaseMask"]) if values["ApplyPhaseMask"] else None))
 
+    def _assemble(self, tick: int) -> HostCommand:
+        """The command of the frames received so far (SI), its last frame just arrived."""
+        v = dict(_OFF)
+        for b in self.mapping.command:
+            part = self._parts.get(b.frame)
+            if part is None or b.domain == "tick":
+                continue
+            raw = part[b.signal]
+            v[b.domain] = bool(raw) if b.domain in DIMENSIONLESS else raw * b.to_si
+        self._commands += 1
+        t = self._tick
+        sent = int(self._parts[t.frame][t.signal]) if t is not None else self._commands % 65536
+        return HostCommand(tick=sent, received_tick=tick, **v)
+
     def on_command(self, cmd: HostCommand) -> None:
-        """Hook: a good HOST_CMD. Default: keep it as ``self.command``."""
+        """Hook: a good command. Default: keep it as ``self.command``."""
         self.command = cmd
 
     def on_estop(self, reason: str | int, tick: int) -> None:
@@ -106,66 +173,74 @@ class BenchNode(Node):
         return out
 
     # -- transmission ------------------------------------------------------------------------
-    def _si(self, frame: str, signal: str, value: float) -> float:
-        k = self._k[frame, signal]
-        return value if k == 1.0 else value / k
+    def feedback_frame(self, frame: str, cmd_tick: int, drive: Mapping, load: Mapping) -> can.Message:
+        """``frame`` answering the command whose tick was ``cmd_tick``, from the domain values
+        (SI) of ``drive`` and ``load`` that the mapping puts in it."""
+        values = dict(self._rest[frame])
+        given = {"drive": drive, "load": load}
+        for signal, section, domain, how, modulus in self._plans[frame]:
+            if how == "echo":
+                values[signal] = cmd_tick % modulus
+                continue
+            x = given[section][domain]
+            if how is None:
+                values[signal] = int(x)
+            elif isinstance(how, dict):
+                values[signal] = _code(frame, signal, how, x)
+            else:
+                values[signal] = x if how == 1.0 else x / how
+        return self._frame(frame, values)
 
     def drive_fb(self, cmd_tick: int, speed: float, torque: float, state: str | int,
                  open_phase_mask: int, ftc_active: bool) -> can.Message:
-        """DRIVE_FB answering the HOST_CMD whose Tick was ``cmd_tick`` (speed rad/s, torque N·m)."""
-        return self._frame("DRIVE_FB", {
-            "State": self._code("DRIVE_FB", "State", state), "TickEcho": cmd_tick & 0xFF,
-            "OpenPhaseMask": open_phase_mask, "FtcActive": int(bool(ftc_active)),
-            "ShaftSpeed": self._si("DRIVE_FB", "ShaftSpeed", speed),
-            "MotorTorque": self._si("DRIVE_FB", "MotorTorque", torque)})
+        """The drive's main feedback frame (DRIVE_FB; speed rad/s, torque N·m)."""
+        return self.feedback_frame(self._frame_of["drive", "speed"], cmd_tick, dict(
+            speed=speed, torque=torque, state=state, open_phase_mask=open_phase_mask,
+            ftc_active=ftc_active), {})
 
     def drive_fb2(self, cmd_tick: int, iq_main: float, iq_sec: float, v_dc: float,
                   winding_temp: float) -> can.Message:
-        """DRIVE_FB2 (currents A, DC-bus voltage V, winding temperature °C)."""
-        return self._frame("DRIVE_FB2", {
-            "TickEcho": cmd_tick & 0xFF,
-            "IqMain": self._si("DRIVE_FB2", "IqMain", iq_main),
-            "IqSec": self._si("DRIVE_FB2", "IqSec", iq_sec),
-            "DcBusVoltage": self._si("DRIVE_FB2", "DcBusVoltage", v_dc),
-            "WindingTemp": self._si("DRIVE_FB2", "WindingTemp", winding_temp)})
+        """The drive's slow feedback frame (DRIVE_FB2; currents A, DC bus V, winding °C)."""
+        return self.feedback_frame(self._frame_of["drive", "iq_main"], cmd_tick, dict(
+            iq_main=iq_main, iq_sec=iq_sec, v_dc=v_dc, winding_temp=winding_temp), {})
 
     def load_fb(self, cmd_tick: int, i_a: float, v_a: float, torque: float,
                 state: str | int) -> can.Message:
-        """LOAD_FB (armature current A, armature voltage V, load torque N·m)."""
-        return self._frame("LOAD_FB", {
-            "State": self._code("LOAD_FB", "State", state), "TickEcho": cmd_tick & 0xFF,
-            "ArmatureCurrent": self._si("LOAD_FB", "ArmatureCurrent", i_a),
-            "ArmatureVoltage": self._si("LOAD_FB", "ArmatureVoltage", v_a),
-            "LoadTorque": self._si("LOAD_FB", "LoadTorque", torque)})
+        """The load's feedback frame (LOAD_FB; armature current A and voltage V, torque N·m)."""
+        return self.feedback_frame(self._frame_of["load", "torque"], cmd_tick, {}, dict(
+            i_a=i_a, v_a=v_a, torque=torque, state=state))
 
     def version_answers(self, protocol_version: int) -> list[can.Message]:
         """DRIVE_VERSION and LOAD_VERSION, each controller saying which protocol it speaks."""
-        return [self._frame(name, {"Protocol": protocol_version})
-                for name in ("DRIVE_VERSION", "LOAD_VERSION")]
+        return [self._frame(name, {"Protocol": protocol_version}) for name in self._versions]
 
-    def fb2_due(self, cmd_tick: int) -> bool:
-        """Whether the answer to the command with Tick ``cmd_tick`` includes DRIVE_FB2."""
-        return cmd_tick % self._fb2_period == 0
+    def due(self, frame: str, cmd_tick: int) -> bool:
+        """Whether the answer to the command with tick ``cmd_tick`` includes ``frame``."""
+        return cmd_tick % self._period[frame] == 0
 
     def answer(self, cmd_tick: int, drive: dict, load: dict, drive_slow: dict) -> list[can.Message]:
-        """The frames answering one command: DRIVE_FB, LOAD_FB, and DRIVE_FB2 when due.
+        """The frames answering one command: each feedback frame due at ``cmd_tick``, the
+        fastest first (DRIVE_FB, LOAD_FB, and DRIVE_FB2 every tenth on the bench DBC).
 
         ``drive``, ``load`` and ``drive_slow`` are the keyword arguments of :meth:`drive_fb`,
         :meth:`load_fb` and :meth:`drive_fb2` without ``cmd_tick``.
         """
-        frames = [self.drive_fb(cmd_tick, **drive), self.load_fb(cmd_tick, **load)]
-        if self.fb2_due(cmd_tick):
-            frames.append(self.drive_fb2(cmd_tick, **drive_slow))
-        return frames
+        drive = {**drive, **drive_slow}
+        return [self.feedback_frame(f, cmd_tick, drive, load) for f in self._answers
+                if cmd_tick % self._period[f] == 0]
 
-    def _code(self, frame: str, signal: str, state: str | int) -> int:
-        if isinstance(state, str):
-            codes = self._codes.get((frame, signal))
-            if codes is None:  # the DBC's value table turned round once per signal
-                codes = {v: k for k, v in self.codec[frame].spec.signal(signal).choices.items()}
-                self._codes[frame, signal] = codes
-            if state not in codes:
-                raise ValueError(f"{frame}.{signal}: unknown state {state!r} "
-                                 f"(known: {', '.join(codes)})")
-            return codes[state]
-        return state
+
+def _code(frame: str, signal: str, codes: Mapping[str, int], state: str | int) -> int:
+    if isinstance(state, str):
+        if state not in codes:
+            raise ValueError(f"{frame}.{signal}: unknown state {state!r} "
+                             f"(known: {', '.join(codes)})")
+        return codes[state]
+    return state
+
+
+def _rest(sig) -> float:
+    """A signal no mapped value fills: 0, or the DBC limit nearest to it."""
+    lo = sig.minimum if sig.minimum is not None else 0
+    hi = sig.maximum if sig.maximum is not None else 0
+    return min(max(0, lo), hi)

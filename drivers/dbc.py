@@ -109,6 +109,9 @@ class Protocol:
         except KeyError:
             raise ProtocolError(None, f"{self.path.name}: no frame named {name}") from None
 
+    def has(self, name: str) -> bool:
+        return name in self._by_name
+
     def by_id(self, frame_id: int) -> FrameSpec | None:
         return self._by_id.get(frame_id)
 

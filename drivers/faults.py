@@ -137,6 +137,15 @@ class FeedbackFaults:
     def __init__(self, protocol: Protocol | None = None):
         protocol = protocol if protocol is not None else load_protocol()
         codec = Codec(protocol)
+        self.active: CommFault | None = None
+        self.injected: Counter[str] = Counter()
+        self._held: deque[tuple[int, can.Message]] = deque()  # DELAY: (release tick, frame)
+        self.kinds: tuple[str, ...] = ()
+        self.targets: dict[str, frozenset[int]] = {}
+        self._streams: dict[int, _Stream] = {}
+        self.out_of_range_signals: dict[str, str] = {}
+        if not protocol.has(CONTROL_FRAME):   # another bench's protocol: nothing to inject
+            return
         ctrl = protocol.frame(CONTROL_FRAME)
         self.kinds = tuple(str(v) for _, v in sorted(ctrl.signal("CommFault").choices.items()))
         missing = [k for k in self.kinds if k != NONE and k not in KINDS]
@@ -144,7 +153,6 @@ class FeedbackFaults:
             raise ProtocolError(ctrl.frame_id, f"CommFault {', '.join(missing)}: no injector")
         names = [str(v) for _, v in sorted(ctrl.signal("CommTarget").choices.items())]
         nodes = [n for n in names if n in protocol.nodes]
-        self.targets: dict[str, frozenset[int]] = {}
         for name in names:
             if name not in nodes and name not in (NONE, BOTH):
                 raise ProtocolError(ctrl.frame_id, f"CommTarget {name}: not a node of the DBC")
@@ -154,9 +162,6 @@ class FeedbackFaults:
         self._streams = {i: _Stream(codec.by_id[i]) for i in sorted(touched)}
         self.out_of_range_signals = {s.codec.name: s.out_of_range.name
                                      for s in self._streams.values() if s.out_of_range}
-        self.active: CommFault | None = None
-        self.injected: Counter[str] = Counter()
-        self._held: deque[tuple[int, can.Message]] = deque()  # DELAY: (release tick, frame)
 
     # -- arming ------------------------------------------------------------------------------
     def apply_control(self, ctrl, tick: int) -> None:

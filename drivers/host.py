@@ -27,7 +27,7 @@ import can
 from hil.errors import ProtocolError
 
 from drivers.codec import Codec, Values
-from drivers.mapping import Binding, DriverMapping, load_mapping
+from drivers.mapping import DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping, load_mapping
 from drivers.node import Node
 from drivers.plausibility import Bound, Compiled, Proportional, Rule, Step
 from drivers.receiver import CommandWindow, Verdict
@@ -165,6 +165,14 @@ class _Controller:
                    answered_tick=self.answered_tick, **self.si)
 
 
+def _unmapped(rule: Rule, mapped: set[str]) -> bool:
+    """Whether ``rule`` is on a feedback value (or relates one) that the mapping leaves out;
+    a name that is no feedback value at all is a mistake, left for the rule's own check."""
+    names = (rule.value, getattr(rule, "of", rule.value))
+    known = {f"drive.{d}" for d in DRIVE_VALUES} | {f"load.{d}" for d in LOAD_VALUES}
+    return any(n in known and n not in mapped for n in names)
+
+
 def _conversion(b: Binding):
     """How a DBC value becomes the domain value ``b.domain``: a function, or None for a value
     that is scaled to SI (``raw * b.to_si``)."""
@@ -236,7 +244,10 @@ class HostDrivers(Node):
                                  f"{self.mapping.path.name}")
             return b, self.codec[b.frame].spec.signal(b.signal).scale
 
+        mapped = {f"{section}.{b.domain}" for section, bs in feedback.items() for b in bs}
         for rule in rules:
+            if _unmapped(rule, mapped):
+                continue             # a value this bench does not report: nothing to check
             b, lsb = signal(rule.value)
             lists = per_frame.setdefault(b.frame, ([], [], []))
             if isinstance(rule, Bound):
@@ -324,6 +335,20 @@ class HostDrivers(Node):
             values[signal] = args[index]
         return self._payload(frame, values)
 
+    def commands(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
+                 load_enable: bool, ftc_enable: bool) -> list[can.Message]:
+        """Every command frame of tick ``tick``, in the mapping's order (one for the bench's
+        own HOST_CMD), counters and CRC filled.
+
+        :raises drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
+        """
+        if self._single is not None:
+            return [self.command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)]
+        return [can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
+                            dlc=len(payload), check=False)
+                for frame_id, payload in self.command_payloads(
+                    tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)]
+
     def command(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
                 load_enable: bool, ftc_enable: bool) -> can.Message:
         """The HOST_CMD of tick ``tick`` (speed_ref rad/s, tl N·m), counter and CRC filled.
@@ -338,6 +363,11 @@ class HostDrivers(Node):
         self.note_sent(tick)
         return can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
                            dlc=len(payload), check=False)
+
+    def estops(self, reason: str | int = "UNSPECIFIED") -> list[can.Message]:
+        """[ESTOP frame], or [] when the mapping has no stop frame (another bench's protocol):
+        the disabled command is then the only stop."""
+        return [self.estop(reason)] if self._estop is not None else []
 
     def estop(self, reason: str | int = "UNSPECIFIED") -> can.Message:
         """An ESTOP frame; ``reason`` is a name of the DBC value table or a raw code."""

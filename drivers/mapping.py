@@ -81,8 +81,11 @@ class DriverMapping:
         return tuple(dict.fromkeys(b.frame for b in getattr(self, section)))
 
 
-def load_mapping(path: str | Path | None = None) -> DriverMapping:
-    """Read a mapping file (the bench's own by default); errors name the file and the key."""
+def load_mapping(path: str | Path | None = None, dbc: str | Path | None = None) -> DriverMapping:
+    """Read a mapping file (the bench's own by default); errors name the file and the key.
+
+    ``dbc`` is where its DBC is when not where the file's ``dbc`` key says (a run's manifest
+    rebuilds both files from their recorded texts)."""
     path = Path(path) if path is not None else BENCH_MAPPING
     data = load_yaml(path)
     if not isinstance(data, Mapping):
@@ -94,7 +97,8 @@ def load_mapping(path: str | Path | None = None) -> DriverMapping:
     if "dbc" not in data:
         raise ConfigError(path, "dbc", "missing")
     try:
-        protocol = load_protocol((path.parent / str(data["dbc"])).resolve())
+        protocol = load_protocol(Path(dbc) if dbc is not None
+                                 else (path.parent / str(data["dbc"])).resolve())
     except ProtocolError as exc:
         raise ConfigError(path, "dbc", str(exc)) from None
 

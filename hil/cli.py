@@ -140,6 +140,15 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dω/dt estimator of eq. 39 (default: the host profile's)")
     parser.add_argument("--duration", type=duration_s, default=None,
                         help="stop after this many seconds of cycle")
+    add_mapping_argument(parser)
+
+
+def add_mapping_argument(parser: argparse.ArgumentParser, what: str = "the host speaks") -> None:
+    """The one spelling of the driver-mapping option (drivers/mapping.py): the protocol of
+    another bench, a YAML file naming its DBC; it wins over the host profile's ``mapping``."""
+    parser.add_argument("--mapping", metavar="FILE", default=None,
+                        help=f"driver mapping (YAML) of the protocol {what} (default: the host "
+                             "profile's mapping key, else the bench DBC's own)")
 
 
 def duration_s(text: str) -> float:

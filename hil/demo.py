@@ -49,7 +49,8 @@ def emulator_on(session: Session, spec: str):
     peer to call after each host tick (virtual bus), or None (its own process on vcan0)."""
     if spec.startswith("socketcan:"):
         cmd = [sys.executable, "-m", "hil", "bench", "--bus", spec, "--accept-bench-ctrl",
-               "--rate", f"{1 / session.settings.dt:g}", "--idle-exit", "10"]
+               "--rate", f"{1 / session.settings.dt:g}", "--idle-exit", "10",
+               "--mapping", session.sources["mapping"]["path"]]   # the protocol the host speaks
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         ready = proc.stdout.readline()
         if proc.poll() is not None or "hil bench: on" not in ready:
@@ -65,7 +66,8 @@ def emulator_on(session: Session, spec: str):
         return
     # One process: the emulator answers in the host's thread right after each tick's sends
     # (two threads would share the GIL and a spinning host would starve the emulator).
-    emulator = Emulator(session.bench, session.settings.dt, accept_bench_ctrl=True)
+    emulator = Emulator(session.bench, session.settings.dt, accept_bench_ctrl=True,
+                        mapping=session.settings.mapping)
     with open_bus(spec) as bus:
         yield lambda n: poll(emulator, bus, n)
 
@@ -86,7 +88,7 @@ def run_demo(session: Session, out: Path, realtime: bool = True,
           "the host's process)"), flush=True)
     t0 = time.perf_counter()
     with emulator_on(session, spec) as peer:
-        with open_bus(spec, receive_ids=host_receive_ids(HostDrivers())) as bus, \
+        with open_bus(spec, receive_ids=host_receive_ids(HostDrivers(session.settings.mapping))) as bus, \
                 _console(console_args, out, spec) as console:
             result, summary = run_host(session, bus, out, bus_spec=spec, bitrate=None, inject=True,
                                        realtime=realtime, peer=peer, command="demo",

@@ -28,6 +28,7 @@ from drivers.bench_node import BenchControl, BenchNode, HostCommand
 from drivers.codec import EncodeError
 from drivers.dbc import protocol_number
 from drivers.faults import FeedbackFaults
+from drivers.mapping import DriverMapping
 from drivers.receiver import Verdict
 from hil.bench.model import BenchCommand, BenchFeedback, BenchModel
 from hil.bench.profile import BenchParams
@@ -56,8 +57,8 @@ class EmulatorCounts:
 
 class Emulator:
     def __init__(self, params: BenchParams, dt: float, accept_bench_ctrl: bool = False,
-                 protocol_version: int | None = None):
-        self.node = BenchNode()
+                 protocol_version: int | None = None, mapping: DriverMapping | None = None):
+        self.node = BenchNode(mapping)      # the host's mapping: the protocol the host speaks
         # what VERSION_REQ is answered with: the DBC's own, unless told otherwise (to show a
         # host's bring-up check a controller flashed with another protocol)
         self.protocol_version = protocol_version if protocol_version is not None \

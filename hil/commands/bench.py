@@ -6,13 +6,13 @@ import argparse
 import sys
 
 from drivers.bus import open_bus
-from drivers.dbc import load_protocol
+from drivers.mapping import load_mapping
 from hil.bench.emulator import Emulator
 from hil.bench.process import serve
 from hil.bench.profile import load_bench
-from hil.cli import add_bus_argument, cpu_index, number
+from hil.cli import add_bus_argument, add_mapping_argument, cpu_index, number
 from hil.cycles import MAX_CYCLE_S
-from hil.host.config import HostFile, load_host_file
+from hil.host.config import HostFile, load_host_file, mapping_path
 from hil.host.rt import release, request_realtime
 from hil.profiles import resolve
 from hil.scenario import NO_FAULTS, load_scenario
@@ -43,6 +43,7 @@ def add_parser(sub) -> None:
                    help="answer VERSION_REQ with protocol N instead of the DBC's (shows a host's "
                         "bring-up check a controller speaking another protocol)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
+    add_mapping_argument(p, "the emulated controllers speak (the host's)")
     # 100 ms: long enough for this class of VM's scheduling stalls (tens of ms), short enough
     # that a dead host leaves no torque standing on a real shaft. Its bound keeps a large
     # number from switching it off: that takes --disable-watchdog, said out loud.
@@ -70,10 +71,11 @@ def run(args) -> int:
     rate = args.rate if args.rate is not None else load_host_file(args.host).rate_hz
     dt = 1.0 / rate
     scenario = load_scenario(args.scenario) if args.scenario else NO_FAULTS
-    protocol = load_protocol()
-    consumed = [f.frame_id for f in protocol.frames if {"DRIVE", "LOAD"} & set(f.receivers)]
     emulator = Emulator(bench, dt, accept_bench_ctrl=args.accept_bench_ctrl,
-                        protocol_version=args.answer_protocol)
+                        protocol_version=args.answer_protocol,
+                        mapping=load_mapping(mapping_path(args.mapping, resolve(args.host, ""))))
+    node = emulator.node
+    consumed = [node.codec[name].frame_id for name in node.consumes]
     # it blocks on the bus between commands (no spinning), so SCHED_FIFO costs the host nothing
     # and keeps the answer within the tick when the machine is busy
     if args.disable_watchdog:

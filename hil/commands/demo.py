@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.cli import duration_s
+from hil.cli import add_mapping_argument, duration_s
 from hil.console.launch import add_console_arguments
 from hil.rundir import add_out_arguments
 
@@ -24,6 +24,7 @@ def add_parser(sub) -> None:
     p.add_argument("--duration", type=duration_s, default=None, help="stop after this many seconds")
     add_out_arguments(p, "demo")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling")
+    add_mapping_argument(p, "the host and the emulator speak")
     add_console_arguments(p)
     p.set_defaults(func=run, host="host")
 
@@ -34,7 +35,8 @@ def run(args) -> int:
     from hil.rundir import run_folder
     from hil.session import open_session
 
-    session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
+    session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration,
+                           mapping=args.mapping)
     out = run_folder(args.out, "demo", session.cycle.name, args.overwrite)
     code, summary = run_demo(session, out, realtime=not args.no_rt, console_args=args)
     if code:

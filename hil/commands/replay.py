@@ -46,6 +46,9 @@ def add_parser(sub) -> None:
     for kind in ("ship", "bench", "host", "cycle", "scenario"):
         c.add_argument(f"--{kind}", default=None,
                        help=f"use this {kind} profile (name or path) instead of the recorded one")
+    c.add_argument("--mapping", metavar="FILE", default=None,
+                   help="driver mapping (YAML) to replay with instead of the recorded one "
+                        "(the run's own is in its manifest; another one differs: exit 1)")
     c.set_defaults(func=run_check)
 
     pl = verbs.add_parser("play", help="send the trace on a bus with its original timing",
@@ -116,7 +119,8 @@ def _progress(label: str, trace: Path):
 
 def run_check(args) -> int:
     from hil.replay.check import check
-    overrides = {k: getattr(args, k) for k in ("ship", "bench", "host", "cycle", "scenario")}
+    overrides = {k: getattr(args, k) for k in ("ship", "bench", "host", "cycle", "scenario",
+                                               "mapping")}
     with _progress("replay check", args.trace) as update:
         res = check(args.trace, args.manifest, overrides, args.order, progress=update,
                     allow_partial=args.allow_partial)

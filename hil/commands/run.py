@@ -46,10 +46,10 @@ def run(args) -> int:
     from hil.session import open_session
 
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
-                           args.estimator, args.duration)
+                           args.estimator, args.duration, mapping=args.mapping)
     _, _, bitrate = parse_spec(args.bus)
     out = run_folder(args.out, "run", session.cycle.name, args.overwrite)
-    ids = host_receive_ids(HostDrivers())
+    ids = host_receive_ids(HostDrivers(session.settings.mapping))
     with open_bus(args.bus, receive_ids=ids) as bus, \
             console_from_args(args, out, args.bus, args.inject) as console:
         result, summary = run_host(session, bus, out, bus_spec=args.bus, bitrate=bitrate,

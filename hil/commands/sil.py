@@ -41,7 +41,7 @@ def run(args) -> int:
     from hil.session import open_session
 
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
-                           args.estimator, args.duration, args.mechanical)
+                           args.estimator, args.duration, args.mechanical, args.mapping)
     out = run_folder(args.out, "sil", session.cycle.name, args.overwrite)
     create_run_folder(out)
     start = started(session, "sil", frames_file="frames.blf" if args.trace else None)
@@ -81,7 +81,8 @@ def sil_run(session, args, out):
 
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
-    emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
+    emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
+                        mapping=settings.mapping)
     # the longest a run can take: waiting for the controllers, settling, arming, the cycle,
     # stopping; then it has ended by itself, in SAFE or FAULT
     s = settings.supervisor

@@ -8,9 +8,11 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Literal
 
+from drivers.mapping import BENCH_MAPPING, DriverMapping
 from drivers.plausibility import Bound, Proportional, Rule, Step
 from hil.bench.profile import BenchParams
 from hil.config import build, load_yaml, param
+from hil.errors import ConfigError
 from hil.emulation import EmulationParams, scaling_factor
 from hil.host.supervisor import SupervisorParams
 from hil.profiles import resolve
@@ -114,6 +116,9 @@ class HostFile:
     supervisor: SupervisorFile = param(SupervisorFile())
     record: RecordFile = param(RecordFile())
     console: ConsoleFile = param(ConsoleFile())
+    mapping: str | None = param(None, doc="driver mapping of the bench's protocol (YAML, "
+                                          "drivers/mapping.py), relative to this file; "
+                                          "default: the bench DBC's own")
 
 
 @dataclass(frozen=True)
@@ -126,6 +131,7 @@ class HostSettings:
     flush_every: int           # ticks between recording flushes
     plausibility: tuple[Rule, ...] = ()   # what the bench can report (bench_plausibility)
     console: ConsoleSettings = ConsoleSettings()
+    mapping: DriverMapping | None = None  # the bench's protocol (None: the bench DBC's own)
 
 
 def load_host_file(path: str | Path | None = None) -> HostFile:
@@ -133,8 +139,23 @@ def load_host_file(path: str | Path | None = None) -> HostFile:
     return build(HostFile, load_yaml(path), path)
 
 
+def mapping_path(given: str | Path | None, host: Path) -> Path:
+    """The driver mapping a host runs with: ``given`` (the command line's), else the host
+    profile's ``mapping`` key (relative to that file), else the bench DBC's own."""
+    if given is not None:
+        return Path(given)
+    key = load_host_file(host).mapping
+    if key is None:
+        return BENCH_MAPPING
+    p = host.parent / key
+    if not p.is_file():
+        raise ConfigError(host, "mapping", f"no such file: {p}")
+    return p
+
+
 def host_settings(h: HostFile, ship: ShipProfile, bench: BenchParams,
-                  estimator: str | None = None) -> HostSettings:
+                  estimator: str | None = None,
+                  mapping: DriverMapping | None = None) -> HostSettings:
     dt = 1.0 / h.rate_hz
     ticks = lambda s: max(1, int(round(s / dt)))  # noqa: E731
     tl_rating = bench.dc_machine.kphi * bench.dc_machine.i_max
@@ -157,7 +178,7 @@ def host_settings(h: HostFile, ship: ShipProfile, bench: BenchParams,
                         signals_every=h.record.signals_every_ticks,
                         flush_every=ticks(h.record.flush_interval_s),
                         plausibility=bench_plausibility(bench, dt),
-                        console=console_settings(h.console, dt))
+                        console=console_settings(h.console, dt), mapping=mapping)
 
 
 def console_settings(c: ConsoleFile, dt: float) -> ConsoleSettings:

@@ -231,7 +231,8 @@ class HostRuntime:
             frames = self.host.step(n, (), (*last, tick_inputs.LEAVE)).frames
         except Exception:  # the host itself broke (an aborted run's exception goes on)
             drivers = self.host.drivers
-            frames = [drivers.command(n, 0.0, 0.0, False, False, False), drivers.estop("SHUTDOWN")]
+            frames = [*drivers.commands(n, 0.0, 0.0, False, False, False),
+                      *drivers.estops("SHUTDOWN")]
         for m in frames:
             if self._send(m):  # the bench gets its safe command even if the recording failed
                 recorder.write(m, False)

@@ -23,6 +23,7 @@ from typing import Iterable, NamedTuple
 import can
 
 from drivers.codec import EncodeError
+from drivers.faults import CONTROL_FRAME
 from drivers.harness import Harness
 from drivers.host import HostDrivers
 from hil.cycles import Cycle
@@ -61,8 +62,8 @@ def host_drivers(settings: HostSettings) -> HostDrivers:
     """The host's drivers with its reception rules: its link timeout, no feedback taken before
     its first command, the bench's plausibility rules. What re-classifies a run's frames must
     build them so too."""
-    return HostDrivers(timeout_ticks=settings.supervisor.link_timeout_ticks, answers_only=True,
-                       plausibility=settings.plausibility)
+    return HostDrivers(settings.mapping, timeout_ticks=settings.supervisor.link_timeout_ticks,
+                       answers_only=True, plausibility=settings.plausibility)
 
 
 class HostTick:
@@ -76,7 +77,9 @@ class HostTick:
         self.cycle = cycle
         self.scenario = scenario
         self.drivers = drivers or host_drivers(settings)
-        self.harness = Harness(self.drivers.codec.protocol) if inject else None
+        protocol = self.drivers.codec.protocol
+        # a protocol without the emulator's fault-injection frame injects nothing, as a real bench
+        self.harness = Harness(protocol) if inject and protocol.has(CONTROL_FRAME) else None
         self.supervisor = Supervisor(settings.supervisor, settings.dt)
         self.duration = min(duration, cycle.duration) if duration else cycle.duration
         self.emu = EmulationState()
@@ -180,17 +183,17 @@ class HostTick:
         if inputs and any(i.kind is Kind.LEAVE for i in inputs):
             out = self._leave(k)         # instead of the tick's own frames
         else:
-            out.insert(0, self._command(k, speed_ref, tl, dec))
+            out[:0] = self._command(k, speed_ref, tl, dec)
             if self._estop:
                 self._estop = False
-                out.append(drivers.estop("OPERATOR"))
+                out += drivers.estops("OPERATOR")
             elif dec.estop:
-                out.append(drivers.estop(ESTOP_REASONS.get(dec.code, "UNSPECIFIED")))
+                out += drivers.estops(ESTOP_REASONS.get(dec.code, "UNSPECIFIED"))
             elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
-                out.append(drivers.estop(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED")))
+                out += drivers.estops(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED"))
         receipt = drivers.receipt(k)       # which frames this tick drained, for bus recorders
         if receipt is not None:
-            out.insert(1, receipt)
+            out.insert(1, receipt)         # a mapping with a receipt has a one-frame command
 
         row = None
         if k % s.signals_every == 0:
@@ -203,18 +206,19 @@ class HostTick:
         return TickOutput(out, row, mode)
 
     # -----------------------------------------------------------------------------------------
-    def _command(self, k: int, speed_ref: float, tl: float, dec: Decision) -> can.Message:
-        """HOST_CMD; a value the DBC cannot carry is never sent: the host faults instead."""
+    def _command(self, k: int, speed_ref: float, tl: float, dec: Decision) -> list[can.Message]:
+        """The command frame(s); a value the DBC cannot carry is never sent: the host faults
+        instead."""
         try:
-            return self.drivers.command(k, speed_ref, tl, dec.drive_enable, dec.load_enable,
-                                        self._ftc and dec.drive_enable)
+            return self.drivers.commands(k, speed_ref, tl, dec.drive_enable, dec.load_enable,
+                                         self._ftc and dec.drive_enable)
         except EncodeError as exc:
             if self.supervisor.mode != Mode.FAULT:
                 self.events.append((k, f"{self._mode.name} → FAULT: value outside the bench "
                                        f"protocol: {exc}"))
             self.supervisor.fail(k, Reason.ENCODE_REFUSED, f"value outside the bench protocol: {exc}")
             self._mode = Mode.FAULT
-            return self.drivers.command(k, 0.0, 0.0, False, False, False)
+            return self.drivers.commands(k, 0.0, 0.0, False, False, False)
 
     def _take(self, k: int, inputs: tuple[Input, ...], t_cycle: float) -> tuple[Input, ...]:
         """Keep this tick's inputs (for the manifest), say them in the run's log and act on the
@@ -308,9 +312,9 @@ class HostTick:
         """The run's last frames (a LEAVE input): never a torque command left standing — a
         disabled command, and ESTOP SHUTDOWN if the run failed."""
         d = self.drivers
-        out = [d.command(k, 0.0, 0.0, False, False, False)]
+        out = d.commands(k, 0.0, 0.0, False, False, False)
         if self.failed or self._mode == Mode.FAULT:
-            out.append(d.estop("SHUTDOWN"))
+            out += d.estops("SHUTDOWN")
         return out
 
     def _phases_not_planned(self, k: int, mask: int) -> None:

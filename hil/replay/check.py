@@ -34,6 +34,7 @@ from hil.replay.source import TraceCounts, open_trace, with_progress
 from hil.replay.ticks import GroupStats, Undecided, Wire, group_ticks
 
 CONFIG, VERSION, MODEL = "config", "version", "model change"
+PROTOCOL_KINDS = ("mapping", "dbc")   # sources that decide how the frames are read
 INCOMPLETE, UNDECIDABLE = 3, 4  # exit statuses besides 0 identical and 1 different
 UNDECIDED = "trace cannot decide the host's inputs"
 
@@ -87,6 +88,7 @@ class CheckResult:
     incomplete: str = ""          # why the trace is not the whole run ("" when nothing says so)
     partial: bool = False         # checked anyway, as far as the trace goes
     total: int | None = None      # frames the whole trace holds, when the file or manifest says
+    refused: bool = False         # not replayed: the driver mapping is not the run's (cause)
 
     @property
     def status(self) -> int:
@@ -105,6 +107,9 @@ class CheckResult:
 
     def lines(self) -> list[str]:
         g = self.groups
+        if self.refused:
+            return [f"{self.trace}: not replayed: the driver mapping is not the run's",
+                    f"  cause: {self.cause.kind}", *(f"    {x}" for x in self.cause.details)]
         if self.status == INCOMPLETE:
             return [f"{self.trace}: incomplete: {self.incomplete}; "
                     f"--allow-partial checks what is there"]
@@ -158,6 +163,10 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     trace = Path(trace)
     src = open_trace(trace)
     info = info or run_info(trace, Path(manifest) if manifest else None, overrides)
+    other = info.config_differences(PROTOCOL_KINDS)
+    if other:   # a host speaking another protocol cannot even read the run's frames
+        src.close()
+        return CheckResult(trace, identical=False, refused=True, cause=Cause(CONFIG, tuple(other)))
     s = info.session
     host = HostTick(s.settings, s.plant, s.cycle, s.scenario, duration=info.duration,
                     inject=info.manifest.get("options", {}).get("inject", True))

@@ -17,14 +17,16 @@ import typing
 from dataclasses import dataclass
 from pathlib import Path
 
+from drivers.mapping import load_mapping
 from hil.errors import ConfigError
 from hil.host.inputs import Input, from_records
 from hil.host.config import EmulationFile
 from hil.manifest import versions
 from hil.profiles import resolve
-from hil.session import Session, session_from_manifest
+from hil.session import Session, session_from_manifest, source
 
-OVERRIDABLE = {"ship": "", "bench": "", "host": "", "cycle": "cycles", "scenario": "scenarios"}
+OVERRIDABLE = {"ship": "", "bench": "", "host": "", "cycle": "cycles", "scenario": "scenarios",
+               "mapping": None}
 # versions whose change can change a recomputed frame (the platform is reported, not blamed)
 _VERSION_KEYS = ("hil", "python", "python-can", "cantools", "numpy", "scipy")
 _ESTIMATORS = typing.get_args(typing.get_type_hints(EmulationFile)["estimator"])
@@ -92,9 +94,6 @@ def _check_trace_record(data: dict, path: Path) -> None:
         raise ConfigError(path, "trace", f"expected {{file, frames, bytes}} or null, got {rec!r}")
 
 
-def _source(path: Path) -> dict:
-    text = path.read_text(encoding="utf-8")
-    return {"path": str(path), "text": text, "sha256": hashlib.sha256(text.encode()).hexdigest()}
 
 
 @dataclass(frozen=True)
@@ -160,11 +159,14 @@ class RunInfo:
         """
         return from_records(self.manifest.get("inputs"), str(self.where))
 
-    def config_differences(self) -> list[str]:
-        """Profiles the replay uses that are not the recorded ones (hash by hash)."""
+    def config_differences(self, kinds: tuple[str, ...] | None = None) -> list[str]:
+        """Profiles the replay uses that are not the recorded ones (hash by hash), of ``kinds``
+        (None: all)."""
         rec = self.manifest.get("sources", {})
         out = []
         for kind, now in self.session.sources.items():
+            if kinds is not None and kind not in kinds:
+                continue
             was = rec.get(kind)
             if was is None:
                 out.append(f"{kind} profile {now['path']} was not part of the run")
@@ -176,7 +178,8 @@ class RunInfo:
                            f"sha256 {str(was.get('sha256'))[:12]}, replayed {Path(now['path']).name} "
                            f"sha256 {now['sha256'][:12]}")
         for kind in rec.keys() - self.session.sources.keys():
-            out.append(f"{kind} profile of the run is not used by the replay")
+            if kinds is None or kind in kinds:
+                out.append(f"{kind} profile of the run is not used by the replay")
         return out
 
     def version_differences(self) -> list[str]:
@@ -195,7 +198,7 @@ class RunInfo:
                 continue
             p = Path(was.get("path", ""))
             try:
-                changed = p.is_file() and _source(p)["sha256"] != was.get("sha256")
+                changed = p.is_file() and source(kind, p)["sha256"] != was.get("sha256")
             except (OSError, UnicodeDecodeError):
                 changed = False
             if changed:
@@ -229,7 +232,14 @@ def run_info(trace: Path, manifest: Path | None = None, overrides: dict | None =
     if overrides:
         sources = dict(data.get("sources") or {})
         for kind, name in overrides.items():
-            sources[kind] = _source(resolve(name, OVERRIDABLE[kind]))
+            if kind == "mapping":     # a mapping file and the DBC it names
+                mapping = load_mapping(name)
+                sources["mapping"] = source("mapping", mapping.path)
+                sources["dbc"] = source("dbc", mapping.protocol.path)
+            else:
+                sources[kind] = source(kind, resolve(name, OVERRIDABLE[kind]))
         rebuilt["sources"] = sources
+        if "mapping" in overrides:
+            overrides["dbc"] = overrides["mapping"]
     session = _session(rebuilt, where)
     return RunInfo(data, where, session, tuple(sorted(overrides)))

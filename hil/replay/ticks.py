@@ -21,6 +21,11 @@ last frame (the recorder lost frames, or the host's socket did) — :class:`Unde
 tick and why. A mapping without a receipt (another bench's protocol) leaves only the bus order:
 the frames between two commands are taken as the second one's drain.
 
+A protocol whose command carries no tick (another bench's) has its commands counted: the first
+command frame of the mapping opens a tick, the first in the trace is tick 0 (the host's first),
+and neither a lost command nor a duplicate can be told from the trace. Its feedback has no echo
+either, so nothing is paired, held or counted late.
+
 k is the HOST_CMD's ``Tick`` unwrapped (16-bit, forward steps only; a repeated or earlier Tick
 is a duplicate and is counted, not used). Feedback carries an 8-bit ``TickEcho`` of the command
 it answers, which pairs it: an answer to command j belongs to drain j+1 or later; ticks whose
@@ -112,11 +117,11 @@ class Wire:
         self.mapping = m = mapping if mapping is not None else load_mapping()
         self.codec = codec = Codec(m.protocol)
         tick = next((b for b in m.command if b.domain == "tick"), None)
-        if tick is None:
-            raise ProtocolError(None, f"{m.path.name}: no command signal carries the tick")
-        self.cmd = codec[tick.frame]
+        # the frame that opens a tick: the one with the tick, else the host's first command frame
+        self.cmd = codec[tick.frame if tick is not None else m.command_frames[0]]
         self.cmd_id = self.cmd.frame_id
-        self.tick_signal, self.tick_mod = tick.signal, tick.modulus or 65536
+        self.tick_signal = tick.signal if tick is not None else None   # None: commands counted
+        self.tick_mod = tick.modulus if tick is not None else 65536
         consumed = set(m.frames_of("drive") + m.frames_of("load"))
         self.host_out = frozenset(f.frame_id for f in m.protocol.frames if f.name not in consumed)
         echo_names = {b.signal for b in m.drive + m.load if b.domain == "tick_echo"}
@@ -128,7 +133,9 @@ class Wire:
                 if s.name in echo_names:
                     self.echo[fc.frame_id] = (fc, s.name, int(s.maximum) + 1)
                     self.raw_fields[fc.frame_id] = _raw_field(fc, s)
-        self._tick_field = _raw_field(self.cmd, self.cmd.spec.signal(self.tick_signal))
+        spec = self.cmd.spec
+        self._tick_field = _raw_field(self.cmd, spec.signal(self.tick_signal)) if tick \
+            else (spec.dlc, spec.crc_byte if spec.protected else None, 0, 0)   # reads 0
         self.main_answers = frozenset(
             codec[b.frame].frame_id for b in m.drive + m.load if b.domain == "tick_echo")
         self.receives = frozenset(codec[name].frame_id for name in consumed)  # its receive filter
@@ -144,7 +151,8 @@ class Wire:
             self.receipt_tick_mod = receipt["tick"].modulus
 
     def command_tick(self, msg: can.Message) -> int | None:
-        """The Tick of a valid command frame (right DLC and CRC), else None."""
+        """The Tick of a valid command frame (right DLC and CRC), else None; 0 for every
+        valid one when the protocol carries no tick (group_ticks counts them)."""
         if msg.is_error_frame or msg.is_remote_frame or msg.is_fd or msg.is_extended_id:
             return None
         return _read(self.cmd, self._tick_field, self.tick_signal, bytes(msg.data))
@@ -265,6 +273,8 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
                                             "a bad DLC or CRC and no valid one: recorded "
                                             "with another CAN database?")
             return None
+        if wire.tick_signal is None:     # no tick on the wire: the first command is tick 0
+            tick = 0 if k_prev is None else (k_prev + 1) % tmod
         if k_prev is None:
             k = st.first_tick = tick
         else:
