@@ -45,7 +45,7 @@ def test_feedback_in_si(host):
     assert host.receive((0x201, bytes(load)), 1) is Verdict.GOOD
     fb = host.feedback(2)
     assert fb.drive.speed == pytest.approx(955.0 / RPM) and fb.drive.torque == pytest.approx(1.5)
-    assert fb.drive.state == "RUN" and fb.drive.link is Link.OK
+    assert fb.drive.state == "RUNNING" and fb.drive.link is Link.OK  # the mapping's states: 2
     assert fb.load.i_a == pytest.approx(-1.25) and fb.load.torque == pytest.approx(-0.8)
     assert host.feedback(5).drive.link is Link.LOST  # 3-tick default timeout
 

@@ -52,7 +52,7 @@ def test_bench_follows_full_scale_reference_within_1pct(tmp_path, short, estimat
 def test_manifest_and_trace_are_written(tmp_path, short):
     code, summary, out = sil(tmp_path, short, "--mechanical", "--trace", "--duration", "3")
     manifest = json.loads((out / "manifest.json").read_text())
-    assert set(manifest["sources"]) == {"ship", "bench", "host", "cycle"}
+    assert set(manifest["sources"]) == {"ship", "bench", "host", "cycle", "mapping", "dbc"}
     assert (out / "frames.blf").stat().st_size > 0
 
 
