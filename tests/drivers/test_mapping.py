@@ -8,6 +8,7 @@ import pytest
 
 from hil.errors import ConfigError, ProtocolError
 
+from drivers.bench_node import BenchNode
 from drivers.host import HostDrivers, Link
 from drivers.mapping import load_mapping
 from drivers.receiver import Verdict
@@ -79,3 +80,32 @@ def test_mapping_errors_name_file_and_key(tmp_path, change, key):
 
 def test_bench_mapping_loads():
     assert load_mapping().command_frames == ("HOST_CMD",)
+
+
+def test_the_bench_node_speaks_the_mapping(host):
+    """The emulator's end reads the split command and answers by the same mapping; what it
+    sends is read back with cantools by the DBC's own names."""
+    bench = BenchNode(host.mapping)
+    db = host.mapping.protocol.database
+    inv, dcl = host.command_payloads(0, 50.0, -2.5, True, True, False)
+    assert bench.receive(inv, 0) is Verdict.GOOD and bench.command is None   # not complete yet
+    assert bench.receive(dcl, 0) is Verdict.GOOD
+    cmd = bench.command
+    assert cmd.speed_ref == pytest.approx(50.0, abs=0.25 / RPM)   # half the 0.5 rpm LSB
+    assert cmd.tl == pytest.approx(-2.5) and cmd.drive_enable and cmd.load_enable
+    assert not cmd.ftc_enable
+    # INV_CMD lost at the next tick: its last setpoint holds, DCL_CMD's new one is taken
+    _, dcl = host.command_payloads(1, 60.0, -1.0, True, True, False)
+    bench.receive(dcl, 1)
+    assert bench.command.speed_ref == cmd.speed_ref and bench.command.tl == pytest.approx(-1.0)
+    frames = bench.answer(1, drive=dict(speed=10.0, torque=0.5, state="RUNNING",
+                                        open_phase_mask=0, ftc_active=False),
+                          load=dict(i_a=1.5, v_a=20.0, torque=-0.4, state="RUNNING"),
+                          drive_slow=dict(iq_main=0.0, iq_sec=0.0, v_dc=60.0, winding_temp=20.0))
+    got = {db.get_message_by_frame_id(m.arbitration_id).name:
+           db.get_message_by_frame_id(m.arbitration_id).decode(m.data, decode_choices=False)
+           for m in frames}
+    assert set(got) == {"INV_STATUS", "DCL_STATUS"}
+    assert got["INV_STATUS"]["Speed"] == pytest.approx(10.0 * RPM, abs=0.25)
+    assert got["INV_STATUS"]["Torque"] == 500 and got["INV_STATUS"]["Status"] == 2  # RUNNING
+    assert got["DCL_STATUS"]["Current"] == 1500 and got["DCL_STATUS"]["Torque"] == -400
