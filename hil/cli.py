@@ -143,12 +143,13 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
     add_mapping_argument(parser)
 
 
-def add_mapping_argument(parser: argparse.ArgumentParser, what: str = "the host speaks") -> None:
+def add_mapping_argument(parser: argparse.ArgumentParser, what: str = "the host speaks",
+                         default: str = "the host profile's mapping key, else the bench "
+                                        "DBC's own") -> None:
     """The one spelling of the driver-mapping option (drivers/mapping.py): the protocol of
     another bench, a YAML file naming its DBC; it wins over the host profile's ``mapping``."""
     parser.add_argument("--mapping", metavar="FILE", default=None,
-                        help=f"driver mapping (YAML) of the protocol {what} (default: the host "
-                             "profile's mapping key, else the bench DBC's own)")
+                        help=f"driver mapping (YAML) of the protocol {what} (default: {default})")
 
 
 def duration_s(text: str) -> float:

@@ -12,15 +12,15 @@ from collections import deque
 
 from drivers.busload import frame_bits
 from drivers.codec import Codec
-from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, load_protocol
+from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, load_protocol
 from drivers.receiver import Receiver, Verdict
 
 RATE_WINDOW_S = 1.0
 
 
 class TrafficView:
-    def __init__(self, bitrate: int | None = None):
-        protocol = load_protocol()
+    def __init__(self, bitrate: int | None = None, protocol: Protocol | None = None):
+        protocol = protocol if protocol is not None else load_protocol()
         self.codec = Codec(protocol)
         self.receiver = Receiver(self.codec, [f.name for f in protocol.frames])
         self.bitrate = bitrate or protocol.baudrate
@@ -52,6 +52,8 @@ class TrafficView:
         q = self._bits
         while q and q[0][0] < now - RATE_WINDOW_S:
             q.popleft()
+        if not self.bitrate:     # neither the bus spec nor the DBC says: not known
+            return float("nan")
         return sum(b for _, b in q) / RATE_WINDOW_S / self.bitrate
 
     def latest(self, name: str) -> dict[str, float]:

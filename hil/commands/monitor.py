@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from hil.cli import add_bus_argument, duration_s
+from hil.cli import add_bus_argument, add_mapping_argument, duration_s
 
 
 def add_parser(sub) -> None:
@@ -19,6 +19,7 @@ def add_parser(sub) -> None:
     add_bus_argument(p)
     p.add_argument("--duration", type=duration_s, default=None, metavar="S",
                    help="stop after S seconds (a day at most)")
+    add_mapping_argument(p, "to decode by", "the bench DBC")
     p.set_defaults(func=run)
 
 
@@ -42,10 +43,11 @@ def run(args) -> int:
     from rich.live import Live
 
     from drivers.bus import open_bus, parse_spec
+    from drivers.mapping import load_mapping
     from hil.monitor import TrafficView
 
     bitrate = parse_spec(args.bus)[2] if args.bus else None
-    view = TrafficView(bitrate)
+    view = TrafficView(bitrate, load_mapping(args.mapping).protocol if args.mapping else None)
     console = Console(stderr=False)
     t0 = time.monotonic()
     with open_bus(args.bus) as bus:

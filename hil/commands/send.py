@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from hil.cli import add_bus_argument, number
+from hil.cli import add_bus_argument, add_mapping_argument, number
 
 
 def add_parser(sub) -> None:
@@ -25,6 +25,7 @@ def add_parser(sub) -> None:
                    help="send N frames, the counter advancing (default 1)")
     p.add_argument("--period", type=number(unit="s", ge=0, le=3600), default=0.1, metavar="S",
                    help="seconds between frames (default 0.1)")
+    add_mapping_argument(p, "to encode by", "the bench DBC")
     p.set_defaults(func=run)
 
 
@@ -33,7 +34,10 @@ def run(args) -> int:
     from drivers.codec import Codec
     from hil.sender import FrameSender
 
-    sender = FrameSender(Codec(), args.frame, args.signals)
+    from drivers.mapping import load_mapping
+
+    protocol = load_mapping(args.mapping).protocol if args.mapping else None
+    sender = FrameSender(Codec(protocol), args.frame, args.signals)
     first = sender.next()   # encoded before the bus opens: a bad value never reaches it
     with open_bus(args.bus) as bus:
         msg = first

@@ -37,15 +37,16 @@ BROKEN = [
 
 
 @pytest.mark.parametrize("text,key,word", BROKEN)
-@pytest.mark.parametrize("command", [["sil", "--mechanical", "--duration", "0.1"],
-                                     ["run", "--bus", "virtual:bad-mapping"],
-                                     ["bench", "--bus", "virtual:bad-mapping"],
-                                     ["demo", "--duration", "0.1"]])
+@pytest.mark.parametrize("command", [["sil", "--mechanical", "--duration", "0.1", "--out", "OUT"],
+                                     ["run", "--bus", "virtual:bad-mapping", "--out", "OUT"],
+                                     ["demo", "--duration", "0.1", "--out", "OUT"],
+                                     ["bench", "--bus", "virtual:bad-mapping", "--no-rt"],
+                                     ["monitor", "--bus", "virtual:bad-mapping", "--duration", "1"],
+                                     ["send", "--bus", "virtual:bad-mapping", "INV_CMD"]])
 def test_a_broken_mapping_names_file_and_key(fails, mapping, tmp_path, command, text, key, word):
     path = mapping(text)
-    fails([*command, "--mapping", path, "--out" if command[0] in ("sil", "run", "demo") else
-           "--no-rt", *([tmp_path / "out"] if command[0] in ("sil", "run", "demo") else [])],
-          str(path), key, word)
+    argv = [tmp_path / "out" if a == "OUT" else a for a in command]
+    fails([*argv, "--mapping", path], str(path), key, word)
 
 
 def test_no_such_mapping_file(fails, tmp_path):
