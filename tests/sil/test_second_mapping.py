@@ -118,3 +118,41 @@ def test_the_bound_is_the_dbcs(runs):
     assert speed_resolution(BENCH_MAPPING) + speed_resolution(OTHER) == \
         pytest.approx(expected, rel=1e-12)
     assert math.isfinite(expected) and expected > 0
+
+
+def test_without_an_echo_a_silent_drive_is_still_lost_by_age(tmp_path):
+    """The example bench has no tick echo, so only the age of its drive feedback can tell the
+    host the drive has gone (docs/design/reception.md): silence it in RUN, the host faults
+    within its link timeout."""
+    from hil.bench.emulator import Emulator
+    from hil.host.supervisor import Mode
+    from hil.host.tick import HostTick
+    from hil.session import open_session
+    from hil.sil import run_sil
+
+    (tmp_path / "ramp.yaml").write_text(CYCLE)
+    session = open_session(cycle=str(tmp_path / "ramp.yaml"), mechanical=True, mapping=OTHER)
+    s = session.settings
+    host = HostTick(s, session.plant, session.cycle, session.scenario)
+    emulator = Emulator(session.bench, s.dt, mapping=s.mapping)
+    speed = next(b for b in s.mapping.drive if b.domain == "speed")
+    drive_id = s.mapping.protocol.frame(speed.frame).frame_id
+    silent_from = int(3.0 / s.dt)            # on the ramp, in RUN
+
+    class SilentDrive:                       # the emulator, its drive mute from silent_from on
+        counts = emulator.counts
+
+        def handle(self, msg, k):
+            return [f for f in emulator.handle(msg, k)
+                    if k < silent_from or f.arbitration_id != drive_id]
+
+        def release(self, k):
+            return emulator.release(k)
+
+    run_sil(host, SilentDrive(), int(6.0 / s.dt))
+    assert host.mode is Mode.FAULT and "drive" in host.reason and "lost" in host.reason
+    fault = next(k for k, text in host.events if "→ FAULT" in text)
+    # the last answer (to command silent_from - 1) is drained at silent_from; lost once older
+    # than the link timeout, one more tick for the supervisor's decision at most
+    timeout = s.supervisor.link_timeout_ticks
+    assert silent_from + timeout < fault <= silent_from + timeout + 2, (fault, silent_from)
