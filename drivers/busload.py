@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from hil.errors import ConfigError
 
-from drivers.dbc import Protocol, load_protocol
+from drivers.dbc import FrameSpec, Protocol, load_protocol
 
 DEFAULT_LIMIT = 0.7
 
@@ -51,31 +51,46 @@ class BusLoad:
         return out
 
 
+def mapping_schedule(mapping) -> tuple[tuple[FrameSpec, int], ...]:
+    """(frame, period in ticks) of what a run on a driver mapping puts on the bus: its command
+    and receipt frames every tick, each feedback frame every ``CycleTicks`` (every tick when
+    the DBC gives none, as the bench emulator answers). On the bench DBC: its cyclic frames."""
+    p = mapping.protocol
+    every_tick = mapping.command_frames + mapping.frames_of("receipt")
+    feedback = tuple(dict.fromkeys(mapping.frames_of("drive") + mapping.frames_of("load")))
+    return tuple((p.frame(n), 1) for n in every_tick) + \
+        tuple((p.frame(n), max(p.frame(n).cycle_ticks, 1)) for n in feedback)
+
+
 def bus_load(rate_hz: float, bitrate: int | None = None,
-             protocol: Protocol | None = None) -> BusLoad:
-    """Worst-case load of the cyclic frames at host rate ``rate_hz`` (bitrate: DBC default)."""
+             protocol: Protocol | None = None, mapping=None) -> BusLoad:
+    """Worst-case load of the cyclic frames at host rate ``rate_hz`` (bitrate: DBC default),
+    or of what a run on ``mapping`` (drivers.mapping.DriverMapping) sends."""
+    if mapping is not None:
+        protocol = mapping.protocol
     protocol = protocol if protocol is not None else load_protocol()
     bitrate = bitrate if bitrate is not None else protocol.baudrate
     if not rate_hz > 0:
         raise ConfigError("--rate", None, f"must be positive, got {rate_hz}")
     if not bitrate or bitrate <= 0:
         raise ConfigError("--bitrate", None, f"must be positive, got {bitrate}")
-    frames = tuple((f.name, frame_bits(f.dlc, f.extended), f.cycle_ticks)
-                   for f in protocol.frames if f.cyclic)
+    schedule = mapping_schedule(mapping) if mapping is not None else \
+        tuple((f, f.cycle_ticks) for f in protocol.frames if f.cyclic)
+    frames = tuple((f.name, frame_bits(f.dlc, f.extended), period) for f, period in schedule)
     per_tick = sum(bits / period for _, bits, period in frames)
     return BusLoad(rate_hz=rate_hz, bitrate=bitrate, bits_per_tick=per_tick,
                    load=per_tick * rate_hz / bitrate, frames=frames)
 
 
 def check_bus_load(rate_hz: float, bitrate: int | None = None, limit: float = DEFAULT_LIMIT,
-                   protocol: Protocol | None = None) -> BusLoad:
+                   protocol: Protocol | None = None, mapping=None) -> BusLoad:
     """:func:`bus_load`, refusing a schedule above ``limit`` of the bus.
 
     :raises hil.errors.ConfigError: the worst-case load exceeds ``limit`` (one line, exit 2)
     """
     if not 0 < limit <= 1:
         raise ConfigError("--limit", None, f"must be in (0, 1], got {limit}")
-    result = bus_load(rate_hz, bitrate, protocol)
+    result = bus_load(rate_hz, bitrate, protocol, mapping)
     if result.load > limit:
         raise ConfigError("--rate", None, f"{rate_hz:g} Hz at {result.bitrate / 1e3:g} kbit/s loads "
                                          f"the bus to {100 * result.load:.1f} % worst case, above "

@@ -34,7 +34,8 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
              cpu: int | None = None, dma_latency: bool = False, busload_limit: float = 0.7,
              status: bool = True, peer=None, command: str = "run",
              console=None) -> tuple[RunResult, dict]:
-    load = check_bus_load(1.0 / session.settings.dt, bitrate, busload_limit)
+    load = check_bus_load(1.0 / session.settings.dt, bitrate, busload_limit,
+                          mapping=session.settings.mapping)
     create_run_folder(out)
     host = HostTick(session.settings, session.plant, session.cycle, session.scenario,
                     inject=inject, duration=session.options.get("duration"))

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from drivers.busload import DEFAULT_LIMIT, check_bus_load
-from hil.cli import load_fraction, number
+from hil.cli import add_mapping_argument, load_fraction, number
+from hil.errors import ConfigError
 from hil.host.config import HostFile
 
 
@@ -23,12 +24,19 @@ def add_parser(subparsers) -> None:
                    help="bit rate in bit/s (default: the DBC's Baudrate)")
     p.add_argument("--limit", type=load_fraction, default=DEFAULT_LIMIT,
                    help=f"largest acceptable load as a fraction (default {DEFAULT_LIMIT})")
+    add_mapping_argument(p, "whose frames a run sends", "the bench DBC's cyclic frames")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from drivers.dbc import load_protocol
-    rate = args.rate if args.rate is not None else load_protocol().nominal_tick_rate
-    result = check_bus_load(rate, args.bitrate, args.limit)
+    from drivers.mapping import load_mapping
+    mapping = load_mapping(args.mapping) if args.mapping else None
+    rate = args.rate if args.rate is not None else \
+        (mapping.protocol if mapping else load_protocol()).nominal_tick_rate
+    if rate is None:
+        raise ConfigError("--rate", None, f"{mapping.protocol.path.name} has no NominalTickRate: "
+                                          "give the host's tick rate")
+    result = check_bus_load(rate, args.bitrate, args.limit, mapping=mapping)
     print("\n".join(result.lines()))
     return 0

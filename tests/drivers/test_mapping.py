@@ -9,6 +9,7 @@ import pytest
 from hil.errors import ConfigError, ProtocolError
 
 from drivers.bench_node import BenchNode
+from drivers.busload import bus_load
 from drivers.host import HostDrivers, Link
 from drivers.mapping import load_mapping
 from drivers.receiver import Verdict
@@ -109,3 +110,13 @@ def test_the_bench_node_speaks_the_mapping(host):
     assert got["INV_STATUS"]["Speed"] == pytest.approx(10.0 * RPM, abs=0.25)
     assert got["INV_STATUS"]["Torque"] == 500 and got["INV_STATUS"]["Status"] == 2  # RUNNING
     assert got["DCL_STATUS"]["Current"] == 1500 and got["DCL_STATUS"]["Torque"] == -400
+
+
+def test_a_mapping_s_bus_load_is_its_frames():
+    """What a run sends: the bench mapping's schedule is the bench DBC's cyclic frames; the
+    example's, its two command and two feedback frames of 8 bytes every tick, each at most
+    47 + 64 + (34 + 64 - 1) // 4 = 135 bits (Davis et al. 2007, as drivers/busload.py cites)."""
+    assert bus_load(1000, mapping=load_mapping()).bits_per_tick == bus_load(1000).bits_per_tick
+    other = bus_load(1000, mapping=load_mapping(MAPPING))
+    assert other.bits_per_tick == 4 * (47 + 64 + (34 + 64 - 1) // 4)
+    assert other.bitrate == 1_000_000      # the example DBC's Baudrate
