@@ -30,20 +30,24 @@ def add_console_arguments(p) -> None:
 
 
 def console_from_args(args, out: Path, bus: str, inject: bool):
+    from hil.host.config import mapping_path
+    mapping = mapping_path(getattr(args, "mapping", None), resolve(args.host, ""))
     return console_for_run(out, bus=bus, inject=inject, host_profile=args.host,
-                           serve=args.console, bind=args.console_bind, port=args.console_port)
+                           serve=args.console, bind=args.console_bind, port=args.console_port,
+                           mapping=str(mapping.resolve()))
 
 
 @contextmanager
 def console_for_run(out: Path, *, bus: str, inject: bool, host_profile: str, serve: bool,
-                    bind: str = "127.0.0.1", port: int = 0):
+                    bind: str = "127.0.0.1", port: int = 0, mapping: str | None = None):
     """The host's link for the block, and the server started when ``serve``."""
     run_directory(out)
     if not 0 <= port <= 65535:
         raise ConfigError("command line", "--console-port", f"expected 0 to 65535, got {port}")
     link = HostLink()
     info = {"host_port": link.port, "bus": bus, "inject": inject,
-            "host_profile": str(resolve(host_profile, "")), "pid": os.getpid()}
+            "host_profile": str(resolve(host_profile, "")), "pid": os.getpid(),
+            "mapping": mapping}       # the protocol its ESTOP goes out in (None: the bench's)
     try:
         (out / INFO).write_text(json.dumps(info, indent=1) + "\n", encoding="utf-8")
     except OSError as exc:

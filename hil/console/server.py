@@ -46,6 +46,7 @@ class Console:
         self.dt = 1.0 / h.rate_hz
         self.limits = console_settings(h.console, self.dt)
         self.bus_spec = info["bus"]
+        self.mapping = info.get("mapping")
         self.token = token
         self.history: deque = deque(maxlen=int(HISTORY_S * 25))
         self.slow: dict = {}
@@ -62,8 +63,9 @@ class Console:
     def _open_bus(self) -> None:
         from drivers.bus import open_bus
         from drivers.host import HostDrivers
+        from drivers.mapping import load_mapping
         self.bus = open_bus(self.bus_spec, receive_ids=[0x7FF])   # sends only
-        self.drivers = HostDrivers()
+        self.drivers = HostDrivers(load_mapping(self.mapping))  # the host's protocol
 
     # --- the host's side ---------------------------------------------------------------------
     def datagram(self, data: bytes) -> None:
@@ -145,8 +147,9 @@ class Console:
         self.to_host({"op": "estop", "text": "console"})
         if self.bus is not None:
             try:
-                self.bus.send(self.drivers.estop("OPERATOR"))
-                self.estops.append(time.time())
+                for frame in self.drivers.estops("OPERATOR"):   # none: the host's stop only
+                    self.bus.send(frame)
+                    self.estops.append(time.time())
             except Exception as exc:   # the host's ESTOP still goes below
                 print(f"hil console: ESTOP on the bus failed: {exc}", file=sys.stderr)
 
