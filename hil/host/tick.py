@@ -80,6 +80,7 @@ class HostTick:
         protocol = self.drivers.codec.protocol
         # a protocol without the emulator's fault-injection frame injects nothing, as a real bench
         self.harness = Harness(protocol) if inject and protocol.has(CONTROL_FRAME) else None
+        self._n_commands = len(self.drivers.mapping.command_frames)
         self.supervisor = Supervisor(settings.supervisor, settings.dt)
         self.duration = min(duration, cycle.duration) if duration else cycle.duration
         self.emu = EmulationState()
@@ -193,7 +194,7 @@ class HostTick:
                 out += drivers.estops(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED"))
         receipt = drivers.receipt(k)       # which frames this tick drained, for bus recorders
         if receipt is not None:
-            out.insert(1, receipt)         # a mapping with a receipt has a one-frame command
+            out.insert(self._n_commands, receipt)   # right after the command frame(s)
 
         row = None
         if k % s.signals_every == 0:

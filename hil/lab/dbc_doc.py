@@ -198,26 +198,31 @@ _API = """## Python API (drivers/)
   reference path `encode_cantools`/`decode_cantools`.
 - `drivers.host.HostDrivers(mapping=None, timeout_ticks=3, answers_only=False,
   plausibility=())`: `command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable) ->
-  can.Message`, `receipt(tick) -> can.Message | None` (HOST_RECEIPT, after the command),
+  can.Message` (`commands(...) -> [can.Message]` for a command over several frames),
+  `receipt(tick) -> can.Message | None` (HOST_RECEIPT, after the command),
   `receive(msg, tick) -> Verdict`, `feedback(tick) -> Feedback`, `estop(reason) ->
-  can.Message`; `drivers.host.frame_digest(msg) -> int` is the receipt's `LastDigest`. `plausibility` takes `drivers.plausibility.Bound(value,
+  can.Message` (`estops(reason) -> [can.Message]`, empty without a stop frame); `drivers.host.frame_digest(msg) -> int` is the receipt's `LastDigest`. `plausibility` takes `drivers.plausibility.Bound(value,
   limit)`, `Step(value, per_tick)` and `Proportional(value, of, gain, tol)`, SI, values named
   `"drive.speed"`, `"load.i_a"`... as in the mapping; `hil.host.config.bench_plausibility`
   derives the host's from the bench profile.
-- `drivers.bench_node.BenchNode()`: `receive(msg, tick) -> Verdict` with hooks `on_command`,
-  `on_estop`, `on_bench_ctrl`; `answer(cmd_tick, drive, load, drive_slow) -> [can.Message]`.
+- `drivers.bench_node.BenchNode(mapping=None)`: the emulator's end, by the host's mapping:
+  `receive(msg, tick) -> Verdict` with hooks `on_command`, `on_estop`, `on_bench_ctrl`;
+  `answer(cmd_tick, drive, load, drive_slow) -> [can.Message]`.
 - `drivers.bus.open_bus(spec, receive_ids=()) -> can.BusABC`.
-- `drivers.busload.check_bus_load(rate_hz, bitrate=None, limit=0.7) -> BusLoad`.
-- `drivers.mapping.load_mapping(path=None) -> DriverMapping`.
+- `drivers.busload.check_bus_load(rate_hz, bitrate=None, limit=0.7, mapping=None) -> BusLoad`.
+- `drivers.mapping.load_mapping(path=None, dbc=None) -> DriverMapping`.
 
 ## Driving another bench
 
-A bench whose firmware has its own frames is driven without code: give the host drivers a
-mapping file that binds each domain value to `FRAME.Signal` of that bench's DBC
-(`drivers/mapping.py` describes the format; `drivers/bench_mapping.yaml` is the bench's own;
-`tests/drivers/data/` holds an example). Values are converted by the DBC unit strings. A
-mapping without a `receipt` drives the bench as well; a replay of a bus recording of such a
-bench can only take the frames between two commands as one tick's inputs."""
+A bench whose firmware has its own frames is driven without code: a mapping file binds each
+domain value to `FRAME.Signal` of that bench's DBC (`drivers/mapping.py` describes the format;
+`drivers/bench_mapping.yaml` is the bench's own; `tests/drivers/data/` holds an example whose
+command is split over two frames, with no tick, echo or receipt). Values are converted by the
+DBC unit strings. `--mapping FILE` (hil run, sil, demo, bench, replay check, monitor, send,
+busload) or the host profile's `mapping` key selects it; `hil bench --mapping FILE` emulates
+that bench, and a run's manifest keeps the mapping and its DBC, so `hil replay check` needs no
+option. What the reception rules and replay keep without an echo or a receipt:
+docs/design/reception.md and docs/design/replay.md."""
 
 
 def main(argv=None) -> int:
