@@ -154,11 +154,67 @@ cpu_index = number(int, ge=0, le=1023)
 load_fraction = number(gt=0, le=1)
 
 
-def add_bus_argument(parser: argparse.ArgumentParser, required: bool = False) -> None:
-    """The one spelling of the bus option for every command (see drivers.bus.open_bus)."""
-    parser.add_argument(
-        "--bus", metavar="SPEC", required=required,
-        help="INTERFACE:CHANNEL[@BITRATE], e.g. socketcan:vcan0, socketcan:can0@1000000, "
-             "virtual:bench, pcan:PCAN_USBBUS1@500000; omitted: python-can's config file "
-             "and CAN_INTERFACE/CAN_CHANNEL environment variables",
-    )
+#: what a bus left off the command line comes to, for every command that opens one
+PYTHON_CAN_CONFIG = ("python-can's configuration alone (the [default] section of ~/.canrc, "
+                     "~/can.conf or /etc/can.conf; CAN_INTERFACE, CAN_CHANNEL, CAN_BITRATE)")
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser, omitted: str = PYTHON_CAN_CONFIG) -> None:
+    """The bus options of every command that opens one, as python-can's own tools (can.logger,
+    can.viewer) spell them, and the ``--bus`` shorthand; ``omitted`` says what the command does
+    when none is given. Read back with :func:`bus_from_args` (drivers.bus builds the bus)."""
+    g = parser.add_argument_group(
+        "bus", f"python-can's options (as can.logger takes them), or --bus as their shorthand; "
+               f"what they leave out comes from python-can's configuration. None given: {omitted}.")
+    g.add_argument("--bus", metavar="SPEC",
+                   help="INTERFACE:CHANNEL[@BITRATE], e.g. socketcan:vcan0, socketcan:can0@1000000, "
+                        "virtual:bench, pcan:PCAN_USBBUS1@500000; for slcan the @ gives the serial "
+                        "speed as python-can reads it (slcan:/dev/ttyACM0@115200 -b 500000)")
+    g.add_argument("-i", "--interface", metavar="INTERFACE",
+                   help="python-can interface: socketcan, pcan, kvaser, vector, slcan, virtual, …")
+    g.add_argument("-c", "--channel", metavar="CHANNEL", help="e.g. can0, vcan0, PCAN_USBBUS1, /dev/ttyACM0")
+    g.add_argument("-b", "--bitrate", type=number(int, ge=1_000, le=1_000_000), metavar="BITRATE",
+                   help="bit rate, bit/s (classic CAN and CAN FD's arbitration phase: 1 Mbit/s at most)")
+    # CAN FD's data phase: SIC transceivers run 8 Mbit/s and a few adapters offer more
+    g.add_argument("--data-bitrate", type=number(int, ge=1_000, le=16_000_000), metavar="BITRATE",
+                   help="CAN FD data-phase bit rate, bit/s (with --fd)")
+    g.add_argument("--fd", action="store_true", default=None, help="open the bus for CAN FD")
+    g.add_argument("--bus-kwargs", nargs="+", action="extend", type=_bus_kwarg, metavar="KEY=VALUE",
+                   help="more keyword arguments of the python-can interface, e.g. "
+                        "--bus-kwargs app_name=MyApp serial=1234 (values cast as python-can "
+                        "casts them: 5 an int, 0.5 a float, true a bool)")
+
+
+def _bus_kwarg(text: str) -> tuple[str, int | float | bool | str]:
+    """One ``KEY=VALUE`` of --bus-kwargs, its value cast as python-can's own command line does."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (a python-can keyword), got {text!r}")
+    from can.util import cast_from_string   # only when the option is given
+    return key, cast_from_string(value)
+
+
+def bus_from_args(args):
+    """The drivers.bus.BusConfig the options of :func:`add_bus_arguments` give (BusError, exit
+    2, when two of them give the same thing)."""
+    from drivers.bus import bus_config
+    return bus_config(args.bus, interface=args.interface, channel=args.channel,
+                      bitrate=args.bitrate, data_bitrate=args.data_bitrate, fd=args.fd,
+                      bus_kwargs=dict(args.bus_kwargs or ()))
+
+
+def bus_argv(settings: dict) -> list[str]:
+    """The options of :func:`add_bus_arguments` that open the bus ``settings`` (a dict of
+    drivers.bus.bus_settings) in another ``hil`` process."""
+    names = {"interface": "-i", "channel": "-c", "bitrate": "-b", "data_bitrate": "--data-bitrate"}
+    argv, extra = [], []
+    for key, value in settings.items():
+        if value is None or key == "can_filters":
+            continue
+        if key in names:
+            argv += [names[key], str(value)]
+        elif key == "fd":
+            argv += ["--fd"] if value else []
+        else:
+            extra.append(f"{key}={value}")
+    return argv + (["--bus-kwargs", *extra] if extra else [])

@@ -17,7 +17,7 @@ import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
-from drivers.bus import open_bus
+from drivers.bus import bus_settings, describe, open_bus
 from drivers.host import HostDrivers
 from hil.bench.emulator import Emulator
 from hil.bench.process import poll
@@ -44,11 +44,14 @@ def vcan_up(channel: str = VCAN) -> bool:
 
 
 @contextmanager
-def emulator_on(session: Session, spec: str):
-    """Run the bench emulator on ``spec`` for the duration of the block; yields the in-process
-    peer to call after each host tick (virtual bus), or None (its own process on vcan0)."""
-    if spec.startswith("socketcan:"):
-        cmd = [sys.executable, "-m", "hil", "bench", "--bus", spec, "--accept-bench-ctrl",
+def emulator_on(session: Session, bus: dict):
+    """Run the bench emulator on ``bus`` (drivers.bus.bus_settings) for the duration of the
+    block; yields the in-process peer to call after each host tick (virtual bus), or None (its
+    own ``hil bench`` process on any other bus)."""
+    spec = describe(bus)
+    if bus["interface"] != "virtual":
+        from hil.cli import bus_argv
+        cmd = [sys.executable, "-m", "hil", "bench", *bus_argv(bus), "--accept-bench-ctrl",
                "--rate", f"{1 / session.settings.dt:g}", "--idle-exit", "10"]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         ready = proc.stdout.readline()
@@ -66,29 +69,33 @@ def emulator_on(session: Session, spec: str):
     # One process: the emulator answers in the host's thread right after each tick's sends
     # (two threads would share the GIL and a spinning host would starve the emulator).
     emulator = Emulator(session.bench, session.settings.dt, accept_bench_ctrl=True)
-    with open_bus(spec) as bus:
-        yield lambda n: poll(emulator, bus, n)
+    with open_bus(bus) as handle:
+        yield lambda n: poll(emulator, handle, n)
 
 
-def _console(args, out: Path, spec: str):
+def _console(args, out: Path, bus: dict):
     """The operator console's link (and its server with --console); none without args."""
     if args is None:
         return nullcontext()
     from hil.console.launch import console_from_args
-    return console_from_args(args, out, spec, inject=True)
+    return console_from_args(args, out, bus, inject=True)
 
 
 def run_demo(session: Session, out: Path, realtime: bool = True,
-             console_args=None) -> tuple[int, dict]:
-    spec = f"socketcan:{VCAN}" if vcan_up() else "virtual:hil-demo"
-    print(f"hil demo: bus {spec}" + ("" if spec.startswith("socketcan") else
+             console_args=None, bus: dict | None = None) -> tuple[int, dict]:
+    """The demo on ``bus`` (drivers.bus.bus_settings; None: vcan0 when up, else a virtual bus)."""
+    chosen = bus is None
+    if chosen:
+        bus = bus_settings(f"socketcan:{VCAN}" if vcan_up() else "virtual:hil-demo")
+    spec = describe(bus)
+    print(f"hil demo: bus {spec}" + ("" if bus["interface"] != "virtual" or not chosen else
           f" (no {VCAN} here: python-can's in-process virtual bus, the emulator answering in "
           "the host's process)"), flush=True)
     t0 = time.perf_counter()
-    with emulator_on(session, spec) as peer:
-        with open_bus(spec, receive_ids=host_receive_ids(HostDrivers())) as bus, \
-                _console(console_args, out, spec) as console:
-            result, summary = run_host(session, bus, out, bus_spec=spec, bitrate=None, inject=True,
+    with emulator_on(session, bus) as peer:
+        with open_bus(bus, receive_ids=host_receive_ids(HostDrivers())) as handle, \
+                _console(console_args, out, bus) as console:
+            result, summary = run_host(session, handle, out, bus_spec=spec, bitrate=bus.get("bitrate"), inject=True,
                                        realtime=realtime, peer=peer, command="demo",
                                        console=console)
     cols = read_csv(out / "signals.csv")

@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from drivers.bus import open_bus
+from drivers.bus import bus_settings, describe, open_bus
 from drivers.dbc import load_protocol
 from hil.bench.emulator import Emulator
 from hil.bench.process import serve
 from hil.bench.profile import load_bench
-from hil.cli import add_bus_argument, cpu_index, number
+from hil.cli import add_bus_arguments, bus_from_args, cpu_index, number
 from hil.cycles import MAX_CYCLE_S
 from hil.host.config import HostFile, load_host_file
 from hil.host.rt import release, request_realtime
@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
                     "model, obey ESTOP, zero torque when the commands stop.",
         epilog="example: hil bench --bus socketcan:vcan0 --accept-bench-ctrl",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_bus_argument(p)
+    add_bus_arguments(p)
     p.add_argument("--bench", default="bench", help="bench profile")
     p.add_argument("--host", default="host", help="host profile (for the tick rate)")
     p.add_argument("--rate", type=number(like=(HostFile, "rate_hz")), default=None,
@@ -63,6 +63,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    settings = bus_settings(bus_from_args(args))
     bench = load_bench(resolve(args.bench, ""))
     if args.mechanical:
         from dataclasses import replace
@@ -82,8 +83,8 @@ def run(args) -> int:
     grants = request_realtime(priority=70, cpu=args.cpu) if not args.no_rt \
         else request_realtime(priority=0, lock_memory=False)
     try:
-        with open_bus(args.bus, receive_ids=consumed) as bus:
-            print(f"hil bench: on {args.bus or 'the python-can default bus'} at {rate:g} Hz, "
+        with open_bus(settings, receive_ids=consumed) as bus:
+            print(f"hil bench: on {describe(settings)} at {rate:g} Hz, "
                   f"{'electrical' if bench.electrical else 'mechanical'} model, "
                   f"BENCH_CTRL {'accepted' if args.accept_bench_ctrl else 'ignored'}; {grants}",
                   flush=True)

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from hil.cli import add_bus_argument, number
+from hil.cli import add_bus_arguments, bus_from_args, number
 
 
 def add_parser(sub) -> None:
@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
                     "exit 0 only when every line holds, 1 otherwise.",
         epilog="example: hil check --bus socketcan:can0@1000000",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_bus_argument(p)
+    add_bus_arguments(p)
     p.add_argument("--host", default="host", help="host profile (tick rate, link timeout)")
     p.add_argument("--rate", type=number(like=(_host_file(), "rate_hz")), default=None,
                    help="tick rate, Hz (default: the host profile's)")
@@ -34,17 +34,17 @@ def _host_file():
 
 
 def run(args) -> int:
-    from drivers.bus import open_bus, parse_spec
+    from drivers.bus import bus_settings, describe, open_bus
     from hil.bringup import Line, Report, check
     from hil.errors import BusError
     from hil.host.config import load_host_file
 
     host = load_host_file(args.host)
     rate = args.rate if args.rate is not None else host.rate_hz
-    bitrate = parse_spec(args.bus)[2] if args.bus else None   # a malformed spec: exit 2
-    where = args.bus or "the python-can default bus"
+    settings = bus_settings(bus_from_args(args))   # malformed, conflicting or none: exit 2
+    bitrate, where = settings.get("bitrate"), describe(settings)
     try:
-        bus = open_bus(args.bus)
+        bus = open_bus(settings)
     except BusError as exc:
         report = Report(lines=[Line("adapter", False, str(exc))])
     else:

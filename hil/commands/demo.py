@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.cli import duration_s
+from hil.cli import add_bus_arguments, bus_from_args, duration_s
 from hil.console.launch import add_console_arguments
 from hil.rundir import add_out_arguments
 
@@ -18,6 +18,9 @@ def add_parser(sub) -> None:
                     "reconfiguring, and write a run directory with figures against the reference.",
         epilog="example: hil demo   (then: hil replay check runs/latest/frames.blf)",
         formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_bus_arguments(p, omitted="socketcan:vcan0 when it is up, else python-can's in-process "
+                                 "virtual bus (python-can's configuration is not read: the demo "
+                                 "puts an emulator on the bus, so only on one named here)")
     p.add_argument("--cycle", default="maneuver_120s", help="navigation cycle (default: maneuver_120s)")
     p.add_argument("--scenario", default="open_phase_1",
                    help="fault scenario (default: open_phase_1: phase 1 opens, then reconfiguration)")
@@ -34,9 +37,14 @@ def run(args) -> int:
     from hil.rundir import run_folder
     from hil.session import open_session
 
+    from drivers.bus import bus_settings
+
+    bus_cfg = bus_from_args(args)
+    bus = None if bus_cfg.empty else bus_settings(bus_cfg)
     session = open_session(cycle=args.cycle, scenario=args.scenario, duration=args.duration)
     out = run_folder(args.out, "demo", session.cycle.name, args.overwrite)
-    code, summary = run_demo(session, out, realtime=not args.no_rt, console_args=args)
+    code, summary = run_demo(session, out, realtime=not args.no_rt, console_args=args,
+                             bus=bus)
     if code:
         print(f"hil: demo ended {summary['final_mode']}: {summary['reason'] or summary['error']}",
               file=sys.stderr)

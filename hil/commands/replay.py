@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hil.cli import number
+from hil.cli import add_bus_arguments, number
 
 # a thousandth to a thousand times the recorded pace
 playback_speed = number(ge=0.001, le=1000)
@@ -51,7 +51,7 @@ def add_parser(sub) -> None:
     pl = verbs.add_parser("play", help="send the trace on a bus with its original timing",
                           epilog="example: hil replay play frames.blf --bus virtual:bench --loop 3")
     _trace_args(pl, manifest=False)
-    _bus_arg(pl, required=True)
+    add_bus_arguments(pl)
     _play_args(pl)
     pl.set_defaults(func=run_play)
 
@@ -59,7 +59,8 @@ def add_parser(sub) -> None:
                                        "its feedback with the recorded feedback",
                           epilog="example: hil replay live frames.blf --bus socketcan:vcan0")
     _trace_args(lv)
-    _bus_arg(lv, required=False)
+    add_bus_arguments(lv, omitted="the in-process emulator (python-can's configuration is not read: "
+                                    "a bus is used only when named here)")
     lv.add_argument("--bench", default=None,
                     help="in-process emulator: bench profile instead of the recorded one")
     lv.add_argument("--speed", type=playback_speed, default=1.0, help="over a bus: playback speed")
@@ -82,11 +83,6 @@ def _trace_args(p, manifest: bool = True) -> None:
     if manifest:
         p.add_argument("--manifest", type=Path, default=None,
                        help="run manifest (default: manifest.json beside the trace)")
-
-
-def _bus_arg(p, required: bool) -> None:
-    from hil.cli import add_bus_argument
-    add_bus_argument(p, required=required)
 
 
 def _play_args(p) -> None:
@@ -142,6 +138,7 @@ def _selection(args):
 
 def run_play(args) -> int:
     from drivers.bus import open_bus
+    from hil.cli import bus_from_args
     from hil.errors import ConfigError
     from hil.host.rt import release, request_realtime
     from hil.pacer import Pacer
@@ -149,9 +146,10 @@ def run_play(args) -> int:
     from hil.replay.source import open_trace
     if not args.speed > 0 or args.loop < 1:
         raise ConfigError("--speed/--loop", None, "speed must be > 0 and loop at least 1")
+    bus_cfg = bus_from_args(args)
     sel = _selection(args)
     open_trace(args.trace).close()          # a bad file fails before the bus is opened
-    bus = open_bus(args.bus)
+    bus = open_bus(bus_cfg)
     grants = request_realtime(priority=80 if args.rt else 0, lock_memory=args.rt)
     pacer = Pacer(args.speed, spin_ns=200_000 if grants.fifo else 0)
     try:
@@ -168,6 +166,7 @@ def run_play(args) -> int:
 
 def run_live(args) -> int:
     from drivers.bus import open_bus
+    from hil.cli import bus_from_args
     from hil.errors import ConfigError
     from hil.pacer import Pacer
     from hil.replay.live import BusPlant, EmulatorPlant, emulator_for, live
@@ -177,11 +176,12 @@ def run_live(args) -> int:
     tol = {"drive speed": args.tol_speed, "drive torque": args.tol_torque,
            "load torque": args.tol_torque}
     wire = Wire()
-    if args.bus is None:
+    bus_cfg = bus_from_args(args)
+    if bus_cfg.empty:
         plant, pacer, bus = EmulatorPlant(emulator_for(args.trace, args.manifest, args.bench)), \
             None, None
     else:
-        bus = open_bus(args.bus, receive_ids=sorted(wire.echo))
+        bus = open_bus(bus_cfg, receive_ids=sorted(wire.echo))
         plant, pacer = BusPlant(bus, frozenset(wire.echo)), Pacer(args.speed)
     try:
         with _progress("replay live", args.trace) as update:

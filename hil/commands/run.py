@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hil.cli import add_bus_argument, add_session_arguments, cpu_index, load_fraction
+from hil.cli import add_bus_arguments, add_session_arguments, bus_from_args, cpu_index, load_fraction
 from hil.console.launch import add_console_arguments, console_from_args
 from hil.record import FRAME_FORMATS
 from hil.rundir import add_out_arguments
@@ -20,7 +20,7 @@ def add_parser(sub) -> None:
         epilog="example: hil run --bus socketcan:vcan0 --cycle maneuver_120s --scenario open_phase_1 "
                "--inject --out runs/run",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_bus_argument(p, required=True)
+    add_bus_arguments(p)
     add_session_arguments(p)
     p.add_argument("--inject", action="store_true",
                    help="send the scenario's faults as BENCH_CTRL (emulator only; a real bench "
@@ -38,21 +38,23 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     # imported here, not at the top: `hil run --help` should not pay for them (python-can, numpy)
-    from drivers.bus import open_bus, parse_spec
+    from drivers.bus import bus_settings, describe, open_bus
     from drivers.host import HostDrivers
     from hil.report import write_report
     from hil.runner import host_receive_ids, run_host
     from hil.rundir import run_folder
     from hil.session import open_session
 
+    bus_cfg = bus_from_args(args)         # a conflict: exit 2 before anything is loaded
+    settings = bus_settings(bus_cfg)
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
                            args.estimator, args.duration)
-    _, _, bitrate = parse_spec(args.bus)
     out = run_folder(args.out, "run", session.cycle.name, args.overwrite)
     ids = host_receive_ids(HostDrivers())
-    with open_bus(args.bus, receive_ids=ids) as bus, \
-            console_from_args(args, out, args.bus, args.inject) as console:
-        result, summary = run_host(session, bus, out, bus_spec=args.bus, bitrate=bitrate,
+    with open_bus(settings, receive_ids=ids) as bus, \
+            console_from_args(args, out, settings, args.inject) as console:
+        result, summary = run_host(session, bus, out, bus_spec=describe(settings),
+                                   bitrate=settings.get("bitrate"),
                                    frames_format=args.format, inject=args.inject,
                                    realtime=not args.no_rt, cpu=args.cpu,
                                    dma_latency=args.dma_latency, busload_limit=args.busload_limit,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from hil.cli import add_bus_argument, number
+from hil.cli import add_bus_arguments, bus_from_args, number
 
 
 def add_parser(sub) -> None:
@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
         epilog="example: hil send --bus socketcan:vcan0 BENCH_CTRL CommFault=SILENT "
                "CommTarget=DRIVE",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_bus_argument(p)
+    add_bus_arguments(p)
     p.add_argument("frame", metavar="FRAME", help="frame name from the DBC, e.g. HOST_CMD")
     p.add_argument("signals", metavar="Signal=value", nargs="*", help="signal values")
     p.add_argument("--count", type=number(int, ge=1, le=1_000_000), default=1, metavar="N",
@@ -33,9 +33,10 @@ def run(args) -> int:
     from drivers.codec import Codec
     from hil.sender import FrameSender
 
+    bus_cfg = bus_from_args(args)
     sender = FrameSender(Codec(), args.frame, args.signals)
     first = sender.next()   # encoded before the bus opens: a bad value never reaches it
-    with open_bus(args.bus) as bus:
+    with open_bus(bus_cfg) as bus:
         msg = first
         for i in range(args.count):
             if i:

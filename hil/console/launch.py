@@ -29,23 +29,24 @@ def add_console_arguments(p) -> None:
                    help="the console's TCP port (default: any free one)")
 
 
-def console_from_args(args, out: Path, bus: str, inject: bool):
+def console_from_args(args, out: Path, bus: str | dict, inject: bool):
     return console_for_run(out, bus=bus, inject=inject, host_profile=args.host,
                            serve=args.console, bind=args.console_bind, port=args.console_port)
 
 
 @contextmanager
-def console_for_run(out: Path, *, bus: str, inject: bool, host_profile: str, serve: bool,
+def console_for_run(out: Path, *, bus: str | dict, inject: bool, host_profile: str, serve: bool,
                     bind: str = "127.0.0.1", port: int = 0):
     """The host's link for the block, and the server started when ``serve``."""
     run_directory(out)
     if not 0 <= port <= 65535:
         raise ConfigError("command line", "--console-port", f"expected 0 to 65535, got {port}")
     link = HostLink()
+    # the bus as drivers.bus.bus_settings gave it: the server opens its own handle on it
     info = {"host_port": link.port, "bus": bus, "inject": inject,
             "host_profile": str(resolve(host_profile, "")), "pid": os.getpid()}
     try:
-        (out / INFO).write_text(json.dumps(info, indent=1) + "\n", encoding="utf-8")
+        (out / INFO).write_text(json.dumps(info, indent=1, default=str) + "\n", encoding="utf-8")
     except OSError as exc:
         link.close()
         raise ConfigError(out, "--out", f"cannot write the run directory: {exc.strerror or exc}") from None

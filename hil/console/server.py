@@ -56,7 +56,8 @@ class Console:
         self.last_snapshot = 0.0
         self.bus = self.estop_frame = None
         self.estops: list[float] = []       # time.time() of each ESTOP put on the bus
-        if not self.bus_spec.startswith("virtual"):
+        bus = self.bus_spec       # a spec, or drivers.bus.bus_settings' dict (hil run, demo)
+        if (bus["interface"] if isinstance(bus, dict) else bus.partition(":")[0]) != "virtual":
             self._open_bus()
 
     def _open_bus(self) -> None:

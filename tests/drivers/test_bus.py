@@ -13,19 +13,21 @@ import pytest
 from drivers.dbc import load_protocol
 from hil.errors import BusError
 
-from drivers.bus import open_bus, parse_spec
+from drivers.bus import BusConfig, open_bus, parse_spec
 
 PROTOCOL = load_protocol()
 DRIVE_FB = PROTOCOL.frame("DRIVE_FB").frame_id
 
 
 @pytest.mark.parametrize("spec,expected", [
-    ("socketcan:vcan0", ("socketcan", "vcan0", None)),
-    ("socketcan:can0@1000000", ("socketcan", "can0", 1000000)),
-    ("virtual:bench", ("virtual", "bench", None)),
-    ("pcan:PCAN_USBBUS1@500000", ("pcan", "PCAN_USBBUS1", 500000)),
-    ("kvaser:0", ("kvaser", "0", None)),
-    ("udp_multicast:239.74.163.2", ("udp_multicast", "239.74.163.2", None)),
+    ("socketcan:vcan0", BusConfig("socketcan", "vcan0")),
+    ("socketcan:can0@1000000", BusConfig("socketcan", "can0", 1000000)),
+    ("virtual:bench", BusConfig("virtual", "bench")),
+    ("pcan:PCAN_USBBUS1@500000", BusConfig("pcan", "PCAN_USBBUS1", 500000)),
+    ("kvaser:0", BusConfig("kvaser", "0")),
+    ("udp_multicast:239.74.163.2", BusConfig("udp_multicast", "239.74.163.2")),
+    # python-can's slcan reads CHANNEL@N as its serial speed (slcanBus: channel.split("@"))
+    ("slcan:/dev/ttyACM0@115200", BusConfig("slcan", "/dev/ttyACM0", kwargs={"tty_baudrate": 115200})),
 ])
 def test_parse_spec(spec, expected):
     assert parse_spec(spec) == expected
