@@ -173,7 +173,9 @@ def describe(settings: dict) -> str:
         text += f"@{speed}"
     if rest.pop("fd", False):
         text += " fd"
-    return text + "".join(f" {k}={v}" for k, v in rest.items())
+    ordered = sorted(rest.items(), key=lambda kv: (kv[0] != "data_bitrate", kv[0]))
+    return text + "".join(f" {k}={v}" for k, v in ordered)
+
 
 def filters_for(receive_ids: Iterable[int]) -> list[dict]:
     """One exact-match 11-bit filter per ID (python-can ``can_filters`` format)."""

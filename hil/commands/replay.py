@@ -137,7 +137,7 @@ def _selection(args):
 
 
 def run_play(args) -> int:
-    from drivers.bus import open_bus
+    from drivers.bus import bus_settings, open_bus
     from hil.cli import bus_from_args
     from hil.errors import ConfigError
     from hil.host.rt import release, request_realtime
@@ -146,10 +146,10 @@ def run_play(args) -> int:
     from hil.replay.source import open_trace
     if not args.speed > 0 or args.loop < 1:
         raise ConfigError("--speed/--loop", None, "speed must be > 0 and loop at least 1")
-    bus_cfg = bus_from_args(args)
+    settings = bus_settings(bus_from_args(args))
     sel = _selection(args)
     open_trace(args.trace).close()          # a bad file fails before the bus is opened
-    bus = open_bus(bus_cfg)
+    bus = open_bus(settings)
     grants = request_realtime(priority=80 if args.rt else 0, lock_memory=args.rt)
     pacer = Pacer(args.speed, spin_ns=200_000 if grants.fifo else 0)
     try:
