@@ -27,3 +27,14 @@ def test_help_of_the_whole_command_imports_no_command_module():
             "print(sorted(m for m in sys.modules if m.startswith('hil.commands.')))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("argv", [[], ["send"], ["check"], ["monitor"], ["run"], ["demo"], ["replay"]])
+def test_help_with_the_bus_options_imports_neither_python_can_nor_cantools(argv):
+    """The bus options (hil.cli.add_bus_arguments) are spelled without python-can: it is
+    imported when a bus is opened, or a --bus-kwargs value cast."""
+    code = ("import sys; from hil.cli import build_parser, _command; "
+            f"build_parser(_command({argv!r})).format_help(); "
+            "print(sorted(m for m in ('can', 'cantools') if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", f"hil {' '.join(argv)} --help imported {done.stdout.strip()}"

@@ -19,7 +19,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--rate", type=number(like=(HostFile, "rate_hz")), default=None, metavar="HZ",
                    help="host tick rate (default: the DBC's NominalTickRate)")
     # classic CAN: 1 Mbit/s at most (ISO 11898-1); 5 kbit/s the slowest rate controllers offer
-    p.add_argument("--bitrate", type=number(int, ge=5000, le=1_000_000), default=None, metavar="B",
+    p.add_argument("-b", "--bitrate", type=number(int, ge=5000, le=1_000_000), default=None, metavar="B",
                    help="bit rate in bit/s (default: the DBC's Baudrate)")
     p.add_argument("--limit", type=load_fraction, default=DEFAULT_LIMIT,
                    help=f"largest acceptable load as a fraction (default {DEFAULT_LIMIT})")

@@ -5,9 +5,12 @@ CSV: one row per frame — time, ID, frame name, direction as recorded, DBC send
 then one column per DBC signal (``FRAME.Signal_unit``), filled for the frame's own signals.
 Frames the DBC does not know are kept with their raw payload, never dropped.
 
-MF4 (asammdf): one channel group per DBC frame (its signals, physical values, DBC units) and a
-``raw`` group (ID, DLC, flags, 64 data bytes) holding every frame that was not decoded. Written
-in chunks, so memory stays bounded whatever the trace length.
+MF4 (asammdf): one channel group per DBC frame (its signals, physical values, DBC units; a
+value table as a value-to-text conversion, so a reader shows RUNNING where the frame says 2)
+and a ``raw`` group (ID, DLC, flags, 64 data bytes) holding every frame that was not decoded.
+The measurement starts at the trace's first frame (the header's start time, UTC) and every time
+axis counts seconds from it, as CANape and asammdf users expect. Written in chunks, so memory
+stays bounded whatever the trace length.
 
 Decoding uses the project's codec, which is generated from the DBC and proven byte-identical to
 cantools (tests/drivers/test_codec.py); frames it cannot express fall back to cantools itself.
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import csv
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -144,6 +148,16 @@ def _to_csv(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None
             w.writerow(row + sig)
 
 
+def _value_to_text(choices) -> dict | None:
+    """A DBC value table as asammdf's value-to-text conversion (None: no table)."""
+    if not choices:
+        return None
+    conv = {}
+    for i, (value, text) in enumerate(sorted(choices.items())):
+        conv[f"val_{i}"], conv[f"text_{i}"] = value, text.encode()
+    return {**conv, "default": b""}
+
+
 class _Mf4Group:
     def __init__(self, names: list[str], dtypes: list):
         self.names, self.dtypes = names, dtypes
@@ -164,11 +178,13 @@ def _to_mf4(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None
         raise ConfigError(to, None, "MF4 export needs asammdf (pip install asammdf)") from None
     mdf = MDF(version="4.10")
     groups: dict[int, _Mf4Group] = {}
-    units = {}
+    units, conversions = {}, {}
     for fc in codec.frames.values():
         names = [f"{fc.name}.{s.name}" for s in fc.spec.signals]
-        groups[fc.frame_id] = _Mf4Group(names, [np.float64] * len(names))
+        groups[fc.frame_id] = _Mf4Group(names, [np.int64 if s.choices else np.float64
+                                                for s in fc.spec.signals])
         units[fc.frame_id] = [s.unit for s in fc.spec.signals]
+        conversions[fc.frame_id] = [_value_to_text(s.choices) for s in fc.spec.signals]
     raw_names = ["raw.CAN_ID", "raw.IDE", "raw.DLC", "raw.flags", "raw.DataBytes"]
     raw = _Mf4Group(raw_names, [np.uint32, np.uint8, np.uint8, np.uint8, np.uint8])
     order = {fc.frame_id: [s.name for s in fc.spec.signals] for fc in codec.frames.values()}
@@ -177,11 +193,13 @@ def _to_mf4(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None
     def flush(key, g: _Mf4Group) -> None:
         if not g.t:
             return
-        t = np.asarray(g.t, dtype=np.float64)
+        t = np.asarray(g.t, dtype=np.float64) - t0
         cols = [np.asarray(c, dtype=d) for c, d in zip(g.cols, g.dtypes)]
         if g.index is None:
             unit = units.get(key, [""] * len(g.names))
-            sigs = [Signal(c, t, name=n, unit=u) for c, n, u in zip(cols, g.names, unit)]
+            conv = conversions.get(key, [None] * len(g.names))
+            sigs = [Signal(c, t, name=n, unit=u, conversion=k)
+                    for c, n, u, k in zip(cols, g.names, unit, conv)]
             mdf.append(sigs, acq_name=acq.get(key, "raw"),
                        comment="frames not decoded by the DBC" if key == "raw" else "")
             g.index = len(mdf.groups) - 1
@@ -191,7 +209,11 @@ def _to_mf4(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None
         for c in g.cols:
             c.clear()
 
+    t0 = None
     for msg in frames:
+        if t0 is None:               # the measurement starts with the first frame
+            t0 = msg.timestamp
+            mdf.header.start_time = datetime.fromtimestamp(t0, timezone.utc)
         _check, fc, values = _decoded(codec, msg, res)
         if fc is not None:
             g = groups[fc.frame_id]

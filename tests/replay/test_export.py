@@ -65,11 +65,56 @@ def test_mf4_channels_match_cantools_and_keep_unknown_frames(with_foreign, db, t
     speed = mdf.get("HOST_CMD.SpeedRef")
     want = [db.decode_message(HOST_CMD, bytes(m.data))["SpeedRef"] for m in cmds]
     assert list(speed.samples) == pytest.approx(want, abs=1e-9)
-    assert list(speed.timestamps) == pytest.approx([m.timestamp for m in cmds])
+    assert list(speed.timestamps) == pytest.approx([m.timestamp - msgs[0].timestamp for m in cmds])
     assert speed.unit == "rpm"
     raw_ids = mdf.get("raw.CAN_ID").samples
     assert list(raw_ids) == [0x123]
     assert bytes(mdf.get("raw.DataBytes").samples[0][:3]) == b"\x01\x02\x03"
+    mdf.close()
+
+
+def test_mf4_reads_back_as_the_trace_decoded_by_cantools(run, db, tmp_path):
+    """Every channel of every DBC frame, read back by asammdf: its name, its DBC unit, its
+    value-table texts, its samples and a time axis in seconds from the first frame, whose time
+    is the measurement's start."""
+    asammdf = pytest.importorskip("asammdf")
+    from datetime import datetime, timezone
+    # a logger's trace: wall-clock timestamps, the first at 2026-12-16 12:00:00.25 UTC
+    wall = datetime(2026, 12, 16, 12, 0, 0, 250000, tzinfo=timezone.utc).timestamp()
+    msgs = frames(run / "frames.blf")
+    shift = wall - msgs[0].timestamp
+    for m in msgs:
+        m.timestamp += shift
+    write_candump(run / "wall.log", msgs)
+    assert main(["replay", "export", str(run / "wall.log"), "--to", str(tmp_path / "r.mf4")]) == 0
+    mdf = asammdf.MDF(str(tmp_path / "r.mf4"))
+    t0 = msgs[0].timestamp
+    start = mdf.header.start_time
+    assert abs(start - datetime(2026, 12, 16, 12, 0, 0, 250000, tzinfo=timezone.utc)) \
+        .total_seconds() < 1e-6
+    names = {c.name for g in mdf.groups for c in g.channels}
+    firsts = []
+    checked = 0
+    for message in db.messages:
+        sent = [m for m in msgs if m.arbitration_id == message.frame_id]
+        if not sent:
+            assert f"{message.name}.{message.signals[0].name}" not in names or \
+                len(mdf.get(f"{message.name}.{message.signals[0].name}").samples) == 0
+            continue
+        want = [db.decode_message(message.frame_id, bytes(m.data), decode_choices=False)
+                for m in sent]
+        for sig in message.signals:
+            ch = mdf.get(f"{message.name}.{sig.name}", raw=True)
+            assert ch.unit == (sig.unit or "")
+            assert list(ch.samples) == pytest.approx([w[sig.name] for w in want], abs=1e-9)
+            # candump's log keeps microseconds: the axis is within a microsecond of the trace's
+            assert list(ch.timestamps) == pytest.approx([m.timestamp - t0 for m in sent], abs=1e-6)
+            if sig.choices:
+                texts = mdf.get(f"{message.name}.{sig.name}").samples
+                assert [t.decode() for t in texts] == [str(sig.choices[w[sig.name]]) for w in want]
+            checked += 1
+        firsts.append(ch.timestamps[0])
+    assert min(firsts) == 0.0 and checked > 20
     mdf.close()
 
 
