@@ -5,9 +5,11 @@ CSV: one row per frame — time, ID, frame name, direction as recorded, DBC send
 then one column per DBC signal (``FRAME.Signal_unit``), filled for the frame's own signals.
 Frames the DBC does not know are kept with their raw payload, never dropped.
 
-MF4 (asammdf): one channel group per DBC frame (its signals, physical values, DBC units; a
-value table as a value-to-text conversion, so a reader shows RUNNING where the frame says 2)
-and a ``raw`` group (ID, DLC, flags, 64 data bytes) holding every frame that was not decoded.
+MF4 (asammdf): every frame in ASAM's bus-logging layout (the ``CAN_DataFrame``,
+``CAN_ErrorFrame`` and ``CAN_RemoteFrame`` groups, as python-can's MF4 writer lays them out and
+its reader, hence ``hil replay check``, reads them back) and beside them one channel group per
+DBC frame (its signals, physical values, DBC units; a value table as a value-to-text
+conversion, so a reader shows RUNNING where the frame says 2).
 The measurement starts at the trace's first frame (the header's start time, UTC) and every time
 axis counts seconds from it, as CANape and asammdf users expect. Written in chunks, so memory
 stays bounded whatever the trace length.
@@ -25,6 +27,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
+from can.util import len2dlc
 
 from drivers.codec import Codec
 from hil.errors import ConfigError
@@ -171,6 +174,58 @@ class _Mf4Group:
             col.append(v)
 
 
+class _BusLog:
+    """The frames as ASAM MDF's bus-logging groups, in python-can's layout (its dtypes), written
+    a chunk at a time."""
+
+    def __init__(self, mdf):
+        from asammdf import Signal
+        from asammdf.blocks.v4_blocks import SourceInformation
+        from asammdf.blocks.v4_constants import BUS_TYPE_CAN, SOURCE_BUS
+        from can.io.mf4 import ERR_DTYPE, RTR_DTYPE, STD_DTYPE
+
+        self.mdf = mdf
+        self.kinds = {}
+        for name, dtype in (("CAN_DataFrame", STD_DTYPE), ("CAN_ErrorFrame", ERR_DTYPE),
+                            ("CAN_RemoteFrame", RTR_DTYPE)):
+            mdf.append(Signal(name=name, samples=np.array([], dtype=dtype),
+                              timestamps=np.array([], dtype="<f8"),
+                              source=SourceInformation(source_type=SOURCE_BUS, bus_type=BUS_TYPE_CAN)))
+            self.kinds[name] = (len(mdf.groups) - 1, np.zeros(_CHUNK, dtype=dtype), [])
+
+    def add(self, msg, t: float) -> None:
+        name = "CAN_ErrorFrame" if msg.is_error_frame else \
+            "CAN_RemoteFrame" if msg.is_remote_frame else "CAN_DataFrame"
+        _, rows, times = self.kinds[name]
+        row = rows[len(times)]
+        row[f"{name}.ID"] = msg.arbitration_id
+        row[f"{name}.IDE"] = int(msg.is_extended_id)
+        row[f"{name}.Dir"] = 0 if msg.is_rx else 1             # 0 Rx, 1 Tx
+        row[f"{name}.DLC"] = msg.dlc if not msg.is_fd else len2dlc(msg.dlc)
+        data = bytes(msg.data)[:64]
+        row[f"{name}.DataLength"] = len(data) if name != "CAN_RemoteFrame" else msg.dlc
+        if name != "CAN_RemoteFrame":
+            row[f"{name}.DataBytes"][:len(data)] = np.frombuffer(data, dtype=np.uint8)
+            row[f"{name}.EDL"] = int(msg.is_fd)
+            row[f"{name}.BRS"] = int(msg.bitrate_switch)
+            row[f"{name}.ESI"] = int(msg.error_state_indicator)
+        times.append(t)
+        if len(times) == _CHUNK:
+            self._flush(name)
+
+    def flush(self) -> None:
+        for name in self.kinds:
+            self._flush(name)
+
+    def _flush(self, name: str) -> None:
+        index, rows, times = self.kinds[name]
+        if times:
+            self.mdf.extend(index, [(np.asarray(times, dtype="<f8"), None),
+                                    (rows[:len(times)].copy(), None)])
+            rows[:] = 0
+            times.clear()
+
+
 def _to_mf4(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None:
     try:
         from asammdf import MDF, Signal
@@ -185,8 +240,7 @@ def _to_mf4(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None
                                                 for s in fc.spec.signals])
         units[fc.frame_id] = [s.unit for s in fc.spec.signals]
         conversions[fc.frame_id] = [_value_to_text(s.choices) for s in fc.spec.signals]
-    raw_names = ["raw.CAN_ID", "raw.IDE", "raw.DLC", "raw.flags", "raw.DataBytes"]
-    raw = _Mf4Group(raw_names, [np.uint32, np.uint8, np.uint8, np.uint8, np.uint8])
+    bus_log = _BusLog(mdf)
     order = {fc.frame_id: [s.name for s in fc.spec.signals] for fc in codec.frames.values()}
     acq = {fc.frame_id: fc.name for fc in codec.frames.values()}
 
@@ -200,8 +254,7 @@ def _to_mf4(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None
             conv = conversions.get(key, [None] * len(g.names))
             sigs = [Signal(c, t, name=n, unit=u, conversion=k)
                     for c, n, u, k in zip(cols, g.names, unit, conv)]
-            mdf.append(sigs, acq_name=acq.get(key, "raw"),
-                       comment="frames not decoded by the DBC" if key == "raw" else "")
+            mdf.append(sigs, acq_name=acq[key])
             g.index = len(mdf.groups) - 1
         else:
             mdf.extend(g.index, [(t, None)] + [(c, None) for c in cols])
@@ -214,22 +267,15 @@ def _to_mf4(frames: Iterable, to: Path, codec: Codec, res: ExportResult) -> None
         if t0 is None:               # the measurement starts with the first frame
             t0 = msg.timestamp
             mdf.header.start_time = datetime.fromtimestamp(t0, timezone.utc)
+        bus_log.add(msg, msg.timestamp - t0)
         _check, fc, values = _decoded(codec, msg, res)
         if fc is not None:
             g = groups[fc.frame_id]
             g.add(msg.timestamp, [values[n] for n in order[fc.frame_id]])
             if len(g.t) >= _CHUNK:
                 flush(fc.frame_id, g)
-        else:
-            data = bytes(msg.data)[:64].ljust(64, b"\0")
-            flags = (msg.is_error_frame << 0) | (msg.is_remote_frame << 1) | (msg.is_fd << 2) \
-                | ((not msg.is_rx) << 3)
-            raw.add(msg.timestamp, [msg.arbitration_id, int(msg.is_extended_id), msg.dlc, flags,
-                                    np.frombuffer(data, dtype=np.uint8)])
-            if len(raw.t) >= _CHUNK:
-                flush("raw", raw)
     for key, g in groups.items():
         flush(key, g)
-    flush("raw", raw)
+    bus_log.flush()
     mdf.save(to, overwrite=True)
     mdf.close()

@@ -67,10 +67,25 @@ def test_mf4_channels_match_cantools_and_keep_unknown_frames(with_foreign, db, t
     assert list(speed.samples) == pytest.approx(want, abs=1e-9)
     assert list(speed.timestamps) == pytest.approx([m.timestamp - msgs[0].timestamp for m in cmds])
     assert speed.unit == "rpm"
-    raw_ids = mdf.get("raw.CAN_ID").samples
-    assert list(raw_ids) == [0x123]
-    assert bytes(mdf.get("raw.DataBytes").samples[0][:3]) == b"\x01\x02\x03"
+    # every frame, the unknown one too, in the bus-logging layout (ASAM MDF: CAN_DataFrame)
+    ids = mdf.get("CAN_DataFrame.ID").samples
+    assert list(ids) == [m.arbitration_id for m in msgs]
+    unknown = list(ids).index(0x123)
+    assert mdf.get("CAN_DataFrame.DataLength").samples[unknown] == 3
+    assert bytes(mdf.get("CAN_DataFrame.DataBytes").samples[unknown][:3]) == b"\x01\x02\x03"
     mdf.close()
+
+
+def test_mf4_holds_the_frames_python_can_reads_back_and_replay_check_finds_identical(run, tmp_path):
+    pytest.importorskip("asammdf")
+    msgs = frames(run / "frames.blf")
+    mf4 = run / "frames.mf4"                      # beside the run's manifest.json
+    assert main(["replay", "export", str(run / "frames.blf"), "--to", str(mf4)]) == 0
+    back = frames(mf4)                            # python-can's own MF4 reader
+    assert [(m.arbitration_id, bytes(m.data), m.is_rx, m.is_extended_id) for m in back] == \
+        [(m.arbitration_id, bytes(m.data), m.is_rx, m.is_extended_id) for m in msgs]
+    assert [m.timestamp for m in back] == pytest.approx([m.timestamp for m in msgs], abs=1e-6)
+    assert main(["replay", "check", str(mf4)]) == 0
 
 
 def test_mf4_reads_back_as_the_trace_decoded_by_cantools(run, db, tmp_path):
