@@ -104,9 +104,9 @@ def bus_config(spec: str | None = None, *, interface: str | None = None,
              "-b/--bitrate": ("bitrate", bitrate)}
     for flag, (key, value) in given.items():
         if value is not None and getattr(base, key) is not None:
-            raise BusError(f"--bus {spec} and {flag} {value} both give the {key.replace('bitrate', 'bit rate')}; "
-                           "give one of them")
-    for key in set(base.kwargs) & set(bus_kwargs):
+            what = "bit rate" if key == "bitrate" else key
+            raise BusError(f"--bus {spec} and {flag} {value} both give the {what}; give one of them")
+    for key in sorted(set(base.kwargs) & set(bus_kwargs)):
         raise BusError(f"--bus {spec} and --bus-kwargs {key}={bus_kwargs[key]} both give "
                        f"{key}; give one of them")
     return BusConfig(interface=interface if interface is not None else base.interface,
@@ -117,8 +117,8 @@ def bus_config(spec: str | None = None, *, interface: str | None = None,
 
 def bus_settings(bus: str | BusConfig | dict | None) -> dict:
     """The keyword arguments of ``can.Bus`` for ``bus`` (a spec, a BusConfig, settings this
-    function returned, or None),
-    completed by python-can's configuration exactly as ``can.Bus`` completes its own:
+    function returned, or None), completed by python-can's configuration exactly as
+    ``can.Bus`` completes its own:
     ``can.util.load_config`` (the ``[default]`` section of ``~/can.conf``, ``/etc/can.conf``,
     ``~/.can``, ``~/.canrc``; ``CAN_INTERFACE``, ``CAN_CHANNEL``, ``CAN_BITRATE``,
     ``CAN_CONFIG``), what the command line gives taking precedence.

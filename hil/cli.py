@@ -173,6 +173,7 @@ def add_bus_arguments(parser: argparse.ArgumentParser, omitted: str = PYTHON_CAN
     g.add_argument("-i", "--interface", metavar="INTERFACE",
                    help="python-can interface: socketcan, pcan, kvaser, vector, slcan, virtual, …")
     g.add_argument("-c", "--channel", metavar="CHANNEL", help="e.g. can0, vcan0, PCAN_USBBUS1, /dev/ttyACM0")
+    # the range of drivers.bus.BITRATE_RANGE (not imported: it would import python-can)
     g.add_argument("-b", "--bitrate", type=number(int, ge=1_000, le=1_000_000), metavar="BITRATE",
                    help="bit rate, bit/s (classic CAN and CAN FD's arbitration phase: 1 Mbit/s at most)")
     # CAN FD's data phase: SIC transceivers run 8 Mbit/s and a few adapters offer more

@@ -67,9 +67,9 @@ class TrafficView:
         """The ID passes the filters: any one that matches (none given: every ID)."""
         return not self.filters or any(f.matches(frame_id) for f in self.filters)
 
-    def add(self, msg, now: float) -> Verdict:
+    def add(self, msg, now: float) -> Verdict | None:
         """One frame received at ``now`` (s, any monotonic clock). Frames the filters leave out
-        count in the bus load only."""
+        count in the bus load only (None returned)."""
         dlc = getattr(msg, "dlc", 8)
         self._bits.append((now, frame_bits(min(dlc, 8), bool(getattr(msg, "is_extended_id", False)))))
         if not self.shown(msg.arbitration_id):
