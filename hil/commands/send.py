@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from hil.cli import add_bus_argument, add_mapping_argument, number
+from hil.cli import add_bus_arguments, add_mapping_argument, bus_from_args, number
 
 
 def add_parser(sub) -> None:
@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
         epilog="example: hil send --bus socketcan:vcan0 BENCH_CTRL CommFault=SILENT "
                "CommTarget=DRIVE",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_bus_argument(p)
+    add_bus_arguments(p)
     p.add_argument("frame", metavar="FRAME", help="frame name from the DBC, e.g. HOST_CMD")
     p.add_argument("signals", metavar="Signal=value", nargs="*", help="signal values")
     p.add_argument("--count", type=number(int, ge=1, le=1_000_000), default=1, metavar="N",
@@ -36,10 +36,11 @@ def run(args) -> int:
 
     from drivers.mapping import load_mapping
 
+    bus_cfg = bus_from_args(args)
     protocol = load_mapping(args.mapping).protocol if args.mapping else None
     sender = FrameSender(Codec(protocol), args.frame, args.signals)
     first = sender.next()   # encoded before the bus opens: a bad value never reaches it
-    with open_bus(args.bus) as bus:
+    with open_bus(bus_cfg) as bus:
         msg = first
         for i in range(args.count):
             if i:
