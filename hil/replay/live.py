@@ -275,4 +275,5 @@ def emulator_for(trace: str | Path, manifest: str | Path | None = None,
                  bench: str | None = None) -> Emulator:
     """The emulator the recorded run used (its bench profile, or ``bench`` instead)."""
     info = run_info(Path(trace), Path(manifest) if manifest else None, {"bench": bench})
-    return Emulator(info.session.bench, info.dt, accept_bench_ctrl=True)
+    return Emulator(info.session.bench, info.dt, accept_bench_ctrl=True,
+                    mapping=info.session.settings.mapping)

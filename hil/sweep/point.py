@@ -45,7 +45,8 @@ def run_sil_point(inputs: dict) -> dict:
     settings = dataclasses.replace(session.settings, signals_every=1)
     host = HostTick(settings, session.plant, session.cycle, session.scenario,
                     duration=inputs["options"]["duration"])
-    emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
+    emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
+                        mapping=settings.mapping)
     s = settings.supervisor
     limit = (s.start_timeout_ticks + s.settle_ticks + s.arm_ticks + s.stop_timeout_ticks
              + int(host.duration / settings.dt) + 100)   # as hil sil: the run ends by itself
