@@ -81,6 +81,11 @@ def sil_run(session, args, out):
 
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
+    if host.harness is None and any(e.open_phases or e.close_phases or e.comm
+                                    for e in session.scenario.events):
+        raise ConfigError(args.scenario, "events", f"{settings.mapping.protocol.path.name} has no "
+                                                   "fault-injection frame: a scenario's faults "
+                                                   "cannot reach the emulator")
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
                         mapping=settings.mapping)
     # the longest a run can take: waiting for the controllers, settling, arming, the cycle,

@@ -76,3 +76,10 @@ def test_replay_check_with_a_broken_mapping(fails, mapping, tmp_path):
     path = mapping(GOOD.replace("INV_STATUS.Speed", "INV_STATUS.Sped"))
     fails(["replay", "check", tmp_path / "run" / "frames.blf", "--mapping", path],
           str(path), "drive.speed")
+
+
+def test_a_scenario_s_faults_need_the_injection_frame(fails, tmp_path):
+    """The example DBC has no BENCH_CTRL: sil refuses a scenario it could not inject rather
+    than run it healthy."""
+    fails(["sil", "--mapping", DATA / "other_bench_mapping.yaml", "--scenario", "open_phase_1",
+           "--mechanical", "--out", tmp_path / "o"], "open_phase_1", "events", "other_bench.dbc")
