@@ -6,9 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-from drivers.mapping import BENCH_MAPPING, DriverMapping
 from drivers.plausibility import Bound, Proportional, Rule, Step
 from hil.bench.profile import BenchParams
 from hil.config import build, load_yaml, param
@@ -18,6 +17,9 @@ from hil.host.supervisor import SupervisorParams
 from hil.profiles import resolve
 from hil.ship.profile import ShipProfile
 from hil.units import rpm_to_rad_s
+
+if TYPE_CHECKING:        # the mapping loads the DBC (cantools): only where a host is built
+    from drivers.mapping import DriverMapping
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,8 @@ def load_host_file(path: str | Path | None = None) -> HostFile:
 def mapping_path(given: str | Path | None, host: Path) -> Path:
     """The driver mapping a host runs with: ``given`` (the command line's), else the host
     profile's ``mapping`` key (relative to that file), else the bench DBC's own."""
+    from drivers.mapping import BENCH_MAPPING
+
     if given is not None:
         return Path(given)
     key = load_host_file(host).mapping

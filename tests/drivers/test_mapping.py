@@ -42,9 +42,11 @@ def test_feedback_in_si(host):
     db = host.mapping.protocol.database
     status = db.get_message_by_name("INV_STATUS").encode(dict(Speed=955.0, Torque=1500, Status=2))
     load = db.get_message_by_name("DCL_STATUS").encode(dict(Current=-1250, Torque=-800))
-    assert host.receive(can.Message(arbitration_id=0x200, data=status, is_extended_id=False),
+    ids = {name: db.get_message_by_name(name).frame_id for name in ("INV_STATUS", "DCL_STATUS")}
+    assert host.receive(can.Message(arbitration_id=ids["INV_STATUS"], data=status,
+                                    is_extended_id=False),
                         1) is Verdict.GOOD
-    assert host.receive((0x201, bytes(load)), 1) is Verdict.GOOD
+    assert host.receive((ids["DCL_STATUS"], bytes(load)), 1) is Verdict.GOOD
     fb = host.feedback(2)
     assert fb.drive.speed == pytest.approx(955.0 / RPM) and fb.drive.torque == pytest.approx(1.5)
     assert fb.drive.state == "RUNNING" and fb.drive.link is Link.OK  # the mapping's states: 2
