@@ -18,7 +18,7 @@ from hil.profiles import resolve
 from hil.ship.profile import ShipProfile
 from hil.units import rpm_to_rad_s
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:        # the mapping loads the DBC (cantools): only where a host is built
     from drivers.mapping import DriverMapping
 
 
