@@ -3,8 +3,8 @@
 ``python -m hil.console.server RUN [--bind ADDR] [--port N]`` serves the run directory RUN's
 host (its ``console.json``): snapshots from the host's link go to every page over a WebSocket;
 the one controlling page's controls are validated here (the host profile's console section,
-the mode of the last snapshot), then sent to the host as operator inputs. ESTOP is also put on
-the bus from here, first, so that it works when the host does not answer.
+the mode of the last snapshot), then sent to the host as operator inputs. ESTOP has its own
+process (:mod:`hil.console.estop`), which every page reaches on its own WebSocket.
 """
 
 from __future__ import annotations
@@ -13,8 +13,10 @@ import argparse
 import asyncio
 import json
 import math
+import os
 import secrets
-import socket
+import signal
+import subprocess
 import sys
 import time
 from collections import deque
@@ -22,6 +24,7 @@ from pathlib import Path
 
 from aiohttp import WSMsgType, web
 
+from hil.console.estop import HOST_MSG as HOST_ESTOP, TOKEN_ENV as ESTOP_TOKEN_ENV
 from hil.console.launch import read_info
 from hil.errors import HilError
 from hil.console.link import FIELDS, TEXT_MAX, unpack_snapshot
@@ -54,16 +57,22 @@ class Console:
         self.controller: web.WebSocketResponse | None = None
         self.mode = "INIT"
         self.last_snapshot = 0.0
-        self.bus = self.estop_frame = None
-        self.estops: list[float] = []       # time.time() of each ESTOP put on the bus
-        if not self.bus_spec.startswith("virtual"):
-            self._open_bus()
+        self.estop_ports: dict | None = None     # the ESTOP sender's, once it runs
 
-    def _open_bus(self) -> None:
-        from drivers.bus import open_bus
-        from drivers.host import HostDrivers
-        self.bus = open_bus(self.bus_spec, receive_ids=[0x7FF])   # sends only
-        self.drivers = HostDrivers()
+    def start_estop(self, bind: str) -> subprocess.Popen:
+        """The ESTOP sender's process (hil.console.estop), once it listens."""
+        env = dict(os.environ)
+        if self.token is not None:
+            env[ESTOP_TOKEN_ENV] = self.token
+        proc = subprocess.Popen([sys.executable, "-m", "hil.console.estop", "--bus", self.bus_spec,
+                                 "--host-port", str(self.host_addr[1]), "--bind", bind],
+                                stdout=subprocess.PIPE, text=True, env=env)
+        try:
+            self.estop_ports = json.loads(proc.stdout.readline())
+        except ValueError:
+            proc.kill()
+            raise HilError("the ESTOP sender did not start (its reason is above)") from None
+        return proc
 
     # --- the host's side ---------------------------------------------------------------------
     def datagram(self, data: bytes) -> None:
@@ -140,15 +149,12 @@ class Console:
         return ""
 
     def estop(self) -> None:
-        # the host first (a datagram, microseconds), so that it takes the ESTOP as the
-        # operator's before the controllers' ESTOP state reaches it; then the bus
-        self.to_host({"op": "estop", "text": "console"})
-        if self.bus is not None:
-            try:
-                self.bus.send(self.drivers.estop("OPERATOR"))
-                self.estops.append(time.time())
-            except Exception as exc:   # the host's ESTOP still goes below
-                print(f"hil console: ESTOP on the bus failed: {exc}", file=sys.stderr)
+        """A page's ESTOP that came on the stream's socket (its own was down): through the
+        ESTOP sender, or to the host alone if there is none."""
+        if self.estop_ports is not None:
+            self.udp.sendto(b"estop", ("127.0.0.1", self.estop_ports["udp_port"]))
+        else:
+            self.udp.sendto(HOST_ESTOP, self.host_addr)
 
 
 def _number(value, what: str, lo: float, hi: float, unit: str) -> str:
@@ -193,7 +199,9 @@ def build_app(console: Console) -> web.Application:
             console.controller = ws
         await ws.send_str(json.dumps({
             "hello": {"fields": FIELDS, "dt": console.dt, "controller": ws is console.controller,
-                      "inject": console.inject, "bus_estop": console.bus is not None,
+                      "inject": console.inject, "bus_estop": not console.bus_spec.startswith("virtual"),
+                      "estop_port": console.estop_ports and console.estop_ports["ws_port"],
+                      "estop_token": console.token,
                       "throttle_max_rpm": console.limits.throttle_max_rpm,
                       "live": console.limits.live},
             "history": list(console.history), "slow": console.slow,
@@ -230,18 +238,23 @@ def build_app(console: Console) -> web.Application:
                 console.controller = None
         return ws
 
-    async def estops(request):      # for measurement scripts: when ESTOPs went on the bus
-        return web.json_response(console.estops)
-
     app = web.Application(middlewares=[token_check])
-    app.add_routes([web.get("/", index), web.get("/ws", ws_handler), web.get("/estops", estops),
-                    web.static("/static", STATIC)])
+    app.add_routes([web.get("/", index), web.get("/ws", ws_handler), web.static("/static", STATIC)])
     return app
 
 
 async def serve(run: Path, bind: str, port: int) -> None:
     token = None if bind in ("127.0.0.1", "localhost") else secrets.token_urlsafe(16)
     console = Console(run, token)
+    estop = console.start_estop(bind)
+    try:
+        await _serve(console, bind, port)
+    finally:
+        estop.terminate()
+
+
+async def _serve(console: Console, bind: str, port: int) -> None:
+    token = console.token
     loop = asyncio.get_running_loop()
     transport, _ = await loop.create_datagram_endpoint(lambda: _Udp(console),
                                                        local_addr=("127.0.0.1", 0))
@@ -264,6 +277,7 @@ def main(argv=None) -> int:
     p.add_argument("--bind", default="127.0.0.1")
     p.add_argument("--port", type=int, default=0)
     a = p.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))   # so the ESTOP sender ends with it
     try:
         asyncio.run(serve(a.run, a.bind, a.port))
     except KeyboardInterrupt:

@@ -52,7 +52,7 @@ class Listener(threading.Thread):
         while self.running:
             m = self.bus.recv(0.05)
             if m is not None and m.arbitration_id == ESTOP_ID:
-                self.estops.append((time.time(), bytes(m.data)))
+                self.estops.append((m.timestamp, bytes(m.data), time.time()))
 
     def stop(self):
         self.running = False
@@ -144,7 +144,7 @@ def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> 
         deadline = time.time() + 5
         while len(listener.estops) == before and time.time() < deadline:
             time.sleep(0.001)
-        seen["estop_frames"] = [(t - t_click, d.hex()) for t, d in listener.estops[before:]]
+        seen["estop_frames"] = [(t - t_click, d.hex()) for t, d, _ in listener.estops[before:]]
         time.sleep(1.5)
         seen["final_mode_on_page"] = page.evaluate("window.hil.last.mode")
         browser.close()
@@ -196,7 +196,7 @@ def measure(out: Path, listener: Listener, seconds: float, window: float) -> dic
     server = subprocess.Popen([sys.executable, "-m", "hil.console.server", str(out / "run")],
                               stdout=subprocess.PIPE, text=True)
     url = re.search(r"(http\S+)", server.stdout.readline()).group(1)
-    latencies = []
+    latencies, stages = [], []
     with sync_playwright() as pw:
         browser = launch(pw)
         page = open_page(browser, url)
@@ -209,11 +209,14 @@ def measure(out: Path, listener: Listener, seconds: float, window: float) -> dic
             click = page.evaluate("window.hil.estopClicks[window.hil.estopClicks.length - 1]")
             if len(listener.estops) > before:
                 latencies.append(listener.estops[before][0] * 1e3 - click)
+                stages.append((click, listener.estops[before][0] * 1e3, listener.estops[before][2] * 1e3))
             time.sleep(0.05)
+        import urllib.request
+        server_side = json.loads(urllib.request.urlopen(url + "estops").read())
         browser.close()
     server.terminate()
     return {"windows": windows, "host_exit": code, "host_stdout": stdout,
-            "estop_ms": latencies}
+            "estop_ms": latencies, "stages": stages, "server_side": server_side}
 
 
 def side_by_side(run: Path, windows: list, rate: float) -> dict:

@@ -45,6 +45,7 @@ def test_only_the_controller_sends_and_estop_is_anyones(tmp_path):
     assert "watching" in c.control(other, {"op": "throttle", "value": 300})
     assert c.control(other, {"op": "estop"}) == ""
     assert c.control(me, {"op": "throttle", "value": 300}) == ""
+    # no ESTOP sender running: the stream socket's ESTOP goes to the host itself
     assert c.udp.msgs == [{"op": "estop", "text": "console"}, {"op": "throttle", "value": 300}]
 
 

@@ -22,7 +22,7 @@ const DERIVED = { motor_torque_kNm: (r) => kilo(r.motor_torque_Nm), qp_kNm: (r) 
 const MODES = ["INIT", "ARMED", "RUN", "STOPPING", "SAFE", "FAULT"];
 const state = { estopClicks: [], n: 0, last: null, controller: false, paused: false, events: [], refused: [], acks: [] };
 window.hil = state;
-let fields = [], dt = 0.001, cols = {}, xs = [], plots = [], dirty = false, ws;
+let fields = [], dt = 0.001, cols = {}, xs = [], plots = [], dirty = false, ws, estopWs;
 
 function value(row, name) { return name in DERIVED ? DERIVED[name](row) : row[name]; }
 
@@ -107,6 +107,7 @@ function onMessage(ev) {
     $("i-role").textContent = state.controller ? "controlling" : "watching";
     $("thr").min = -m.hello.throttle_max_rpm; $("thr").max = m.hello.throttle_max_rpm;
     buildLive(m.hello.live);
+    if (m.hello.estop_port && !estopWs) connectEstop(m.hello.estop_port, m.hello.estop_token);
     for (const row of m.history) addRow(row);
   }
   if (m.s) addRow(m.s);
@@ -133,7 +134,11 @@ function buildLive(live) {
 }
 
 function controls() {
-  const estop = () => { state.estopClicks.push(performance.timeOrigin + performance.now()); send({ op: "estop" }); };
+  // ESTOP's own socket to the ESTOP sender's process; the stream's socket only if it is down
+  const estop = () => {
+    state.estopClicks.push(performance.timeOrigin + performance.now());
+    if (estopWs && estopWs.readyState === 1) { estopWs.send("estop"); notice("sent: ESTOP", true); } else send({ op: "estop" });
+  };
   $("estop").onclick = estop;
   document.addEventListener("keydown", (e) => { if (e.key === "Escape") { e.preventDefault(); estop(); } });
   $("stop").onclick = () => send({ op: "stop" });
@@ -153,6 +158,14 @@ function controls() {
   $("ftc-on").onclick = () => send({ op: "ftc", value: 1 });
   $("ftc-off").onclick = () => send({ op: "ftc", value: 0 });
   $("mark").onclick = () => send({ op: "mark", text: $("mark-text").value });
+}
+
+function connectEstop(port, token) {
+  const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.hostname}:${port}/estop` +
+    (token ? `?token=${encodeURIComponent(token)}` : "");
+  estopWs = new WebSocket(url);
+  estopWs.onopen = () => { state.estopReady = true; };
+  estopWs.onclose = () => { state.estopReady = false; setTimeout(() => connectEstop(port, token), 1000); };
 }
 
 function connect() {
