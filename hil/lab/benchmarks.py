@@ -9,8 +9,9 @@ lateness vs cyclictest (hil.lab.bench_timing, needs root for SCHED_FIFO), codec 
 (hil.lab.bench_codec), hil simulate (hil.lab.bench_simulate), bench model per tick
 (hil.lab.bench_model_speed), replay check vs python-can's LogReader (hil.lab.bench_replay);
 and in this process hil sil's real-time factor plus the emulator's and host tick's cost per
-1 ms tick (hil.lab.bench_lockstep). --quick shortens every one for CI (about 1.5 min); the full
-run takes about 5.5 min on 2 cores. Writes DIR/bench.md and DIR/bench.json (default runs/bench).
+1 ms tick (hil.lab.bench_lockstep); the operator console's cost and ESTOP latency
+(hil.lab.bench_console, in tools/netns with chromium). --quick shortens every one for CI (about 1.5 min); the full
+run takes about 5.5 min on 2 cores, and the console 3 more. Writes DIR/bench.md and DIR/bench.json (default runs/bench).
 """
 
 from __future__ import annotations
@@ -149,6 +150,28 @@ def lockstep(quick: bool, work: Path) -> list[Row | Skipped]:
     return measure(quick, work)
 
 
+def console(quick: bool, work: Path) -> list[Row | Skipped]:
+    """The operator console: tick compute p99 with a page streaming vs none (target ≤ 1.1), and
+    ESTOP click → frame on the bus (target p99 ≤ 20 ms); needs chromium and tools/netns."""
+    src = "hil.lab.bench_console"
+    if not Path("/usr/bin/chromium").exists() or os.geteuid() != 0:
+        return [Skipped(src, "needs /usr/bin/chromium and root for tools/netns")]
+    out = work / "bench_console.json"
+    length = ["--seconds", "30", "--window", "4", "--clicks", "20"] if quick else []
+    cmd = [str(ROOT / "tools" / "netns"), "run", "--", sys.executable, "-m", src,
+           "--out", str(work / "console"), "--json", str(out), *length]
+    subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    if not out.exists():
+        return [Skipped(src, "wrote no result")]
+    r = json.loads(out.read_text())
+    s, e = r["side_by_side"], r["estop"]["click_to_frame"]
+    return [Row("tick compute p99, a console page streaming (target ratio ≤ 1.1)",
+                s["page"]["compute_p99_us"], "µs", "no page, same run", s["none"]["compute_p99_us"],
+                source=src),
+            Row("ESTOP click → frame on the bus, p99 (target ≤ 20 ms)", e["p99_ms"], "ms",
+                "target", 20.0, source=src)]
+
+
 BENCHMARKS = {
     "timing": timing,
     "codec": codec,
@@ -156,6 +179,7 @@ BENCHMARKS = {
     "model": model_speed,
     "replay": replay,
     "sil": lockstep,
+    "console": console,
 }
 
 
