@@ -12,7 +12,8 @@ Inside a private network namespace (python-can's udp_multicast bus, loopback onl
 2. **ESTOP click → ESTOP frame on the bus** (target ≤ 20 ms), with a page streaming the 25 Hz
    snapshots of a stand-in host (a real host would end its run at the first ESTOP): from the
    page's click handler to the kernel's receive timestamp of the frame at a listener on the
-   bus, split at the ESTOP sender's receipt of the click.
+   bus, split at the ESTOP sender's receipt of the click; each click is followed by the same
+   ESTOP on the page's stream socket (the fallback through the server's event loop).
 
 Prints the table, with the load average before, between and after; ``--write`` adds it,
 dated, to docs/measurements/console.md. Its helpers drive the browser test too
@@ -48,6 +49,9 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 ESTOP_TARGET_MS = 20.0
 RATIO_TARGET = 1.1
+# the page's ESTOP when its own socket is down: on the stream's socket, through the server
+FALLBACK_JS = ("() => { window.hil.estopClicks.push(performance.timeOrigin + performance.now()); "
+               "ws.send(JSON.stringify({op: 'estop'})); }")
 
 
 def estop_id() -> int:
@@ -255,21 +259,26 @@ def estop_latency(out: Path, listener: Listener, clicks: int) -> dict:
     server = subprocess.Popen([sys.executable, "-m", "hil.console.server", str(run)],
                               stdout=subprocess.PIPE, stderr=err, text=True)
     url = re.search(r"(http\S+)", server.stdout.readline()).group(1)
-    t_click, t_bus = [], []
+    t_click, t_bus, f_click, f_bus = [], [], [], []
+
+    def one(page, act, clicks_at: list, bus_at: list) -> None:
+        before = len(listener.estops)
+        act()
+        deadline = time.time() + 2
+        while len(listener.estops) == before and time.time() < deadline:
+            time.sleep(0.0005)
+        clicks_at.append(page.evaluate("window.hil.estopClicks.at(-1)") / 1e3)
+        bus_at.append(listener.estops[before][0] if len(listener.estops) > before else math.nan)
+        time.sleep(0.05)
+
     try:
         with sync_playwright() as pw:
             browser = launch(pw)
             page = open_page(browser, url)
             wait_for(page, "window.hil.estopReady === true && window.hil.n > 25", 20)
-            for _ in range(clicks):
-                before = len(listener.estops)
-                page.click("#estop")
-                deadline = time.time() + 2
-                while len(listener.estops) == before and time.time() < deadline:
-                    time.sleep(0.0005)
-                t_click.append(page.evaluate("window.hil.estopClicks.at(-1)") / 1e3)
-                t_bus.append(listener.estops[before][0] if len(listener.estops) > before else math.nan)
-                time.sleep(0.05)
+            for _ in range(clicks):      # each click, then the same on the stream's socket
+                one(page, lambda: page.click("#estop"), t_click, t_bus)
+                one(page, lambda: page.evaluate(FALLBACK_JS), f_click, f_bus)
             port = page.evaluate("window.hil.hello.estop_port")
             streamed = page.evaluate("window.hil.n")
             browser.close()
@@ -282,6 +291,7 @@ def estop_latency(out: Path, listener: Listener, clicks: int) -> dict:
     grants = next((ln.strip() for ln in open(out / "estop-server.err")
                    if "ESTOP sender" in ln), "the ESTOP sender said nothing")
     c, b = np.array(t_click), np.array(t_bus)
+    f = np.array(f_bus) - np.array(f_click)
     asked = np.array([s["asked"] for s in sent])
     # the sender's receipt of each click: the first one after it (a lost click has none)
     to_sender = np.array([asked[asked >= x].min() - x if (asked >= x).any() else math.nan for x in c])
@@ -290,7 +300,8 @@ def estop_latency(out: Path, listener: Listener, clicks: int) -> dict:
     return {"clicks": clicks, "frames": int(np.isfinite(b).sum()), "host_told": host.estops,
             "snapshots_on_page": streamed, "sender": grants,
             "click_to_frame": ms(b - c), "click_to_sender": ms(to_sender),
-            "sender_to_frame": ms(b - c - to_sender)}
+            "sender_to_frame": ms(b - c - to_sender),
+            "fallback_frames": int(np.isfinite(f).sum()), "fallback_click_to_frame": ms(f)}
 
 
 # --- the table ------------------------------------------------------------------------------
@@ -318,6 +329,9 @@ def table(r: dict) -> list[str]:
         f"| of which click → the ESTOP sender (browser, WebSocket, wake-up) | "
         f"{lat(e['click_to_sender'])} | — |",
         f"| of which the sender → frame on the bus | {lat(e['sender_to_frame'])} | — |",
+        f"| the same through the stream's socket and the server's event loop (the fallback; "
+        f"ESTOP's path before it had its own), {e['fallback_frames']} of {e['clicks']} | "
+        f"{lat(e['fallback_click_to_frame'])} | — |",
     ]
 
 
@@ -378,8 +392,10 @@ Written by `python -m hil.lab.bench_console --write` (docs/console.md says what 
 how the ESTOP path is built). Tick compute with a headless Chromium page attached and streaming
 against as long windows just before, without one, in one 1 kHz run; then ESTOP clicks on a page
 streaming a stand-in host's 25 Hz snapshots, from the page's click handler to the kernel's
-receive timestamp of the ESTOP frame at a listener on the bus. One dated section per run; the
-load average is part of each figure.
+receive timestamp of the ESTOP frame at a listener on the bus, each click followed by the same
+ESTOP sent on the page's stream socket, through the server's event loop (the fallback, and the
+path ESTOP took before it had a process of its own; the first two runs below predate that row).
+One dated section per run; the load average is part of each figure.
 """
 
 

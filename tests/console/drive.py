@@ -61,6 +61,7 @@ def browse(url: str, out: Path, listener: Listener, screenshot: Path | None) -> 
         if screenshot is not None:
             page.screenshot(path=str(screenshot))
         # ESTOP by the keyboard: the frame on the bus, and the run ends
+        seen["estop_socket_open"] = page.evaluate("window.hil.estopReady === true")
         before = len(listener.estops)
         t_click = time.time()
         page.keyboard.press("Escape")

@@ -80,8 +80,9 @@ def test_a_watchers_control_is_refused_with_its_reason(seen):
 
 
 def test_estop_goes_on_the_bus_and_the_run_ends_safe(seen):
+    assert seen["seen"]["estop_socket_open"]      # the page's own socket to the ESTOP sender
     frames = seen["seen"]["estop_frames"]
-    # two: the console process's own, then the host's at the tick it took the ESTOP
+    # two: the console's ESTOP sender's, then the host's at the tick it took the ESTOP
     assert len(frames) == 2, frames
     estop = DBC.get_message_by_name("ESTOP")
     assert str(estop.decode(bytes.fromhex(frames[0][1]))["Reason"]) == "OPERATOR"

@@ -26,7 +26,7 @@ class Sent:
         self.msgs = []
 
     def sendto(self, data, addr):
-        self.msgs.append(json.loads(data))
+        self.msgs.append(json.loads(data) if data.startswith(b"{") else (data, addr))
 
 
 def console(tmp_path, inject=True, token=None) -> Console:
@@ -47,6 +47,13 @@ def test_only_the_controller_sends_and_estop_is_anyones(tmp_path):
     assert c.control(me, {"op": "throttle", "value": 300}) == ""
     # no ESTOP sender running: the stream socket's ESTOP goes to the host itself
     assert c.udp.msgs == [{"op": "estop", "text": "console"}, {"op": "throttle", "value": 300}]
+
+
+def test_an_estop_on_the_stream_socket_goes_through_the_estop_sender(tmp_path):
+    c = console(tmp_path)
+    c.estop_ports = {"ws_port": 1, "udp_port": 7}     # the sender's, as it printed them
+    assert c.control(object(), {"op": "estop"}) == ""
+    assert c.udp.msgs == [(b"estop", ("127.0.0.1", 7))]
 
 
 def test_each_control_is_refused_where_it_is_not_allowed(tmp_path):
