@@ -10,8 +10,9 @@ lateness vs cyclictest (hil.lab.bench_timing, needs root for SCHED_FIFO), codec 
 (hil.lab.bench_model_speed), replay check vs python-can's LogReader (hil.lab.bench_replay);
 and in this process hil sil's real-time factor plus the emulator's and host tick's cost per
 1 ms tick (hil.lab.bench_lockstep); the operator console's cost and ESTOP latency
-(hil.lab.bench_console, in tools/netns with chromium). --quick shortens every one for CI (about 1.5 min); the full
-run takes about 5.5 min on 2 cores, and the console 3 more. Writes DIR/bench.md and DIR/bench.json (default runs/bench).
+(hil.lab.bench_console, in tools/netns with chromium). --quick shortens every one for CI (about
+1.5 min, the console 1.5 more); the full run takes about 5.5 min on 2 cores, the console 4 more.
+Writes DIR/bench.md and DIR/bench.json (default runs/bench).
 """
 
 from __future__ import annotations
