@@ -43,6 +43,13 @@ class BenchControl:
     open_phase_mask: int | None    # None: leave the phases as they are
 
 
+# the feedback frames' signals in the order drive_fb, drive_fb2 and load_fb take them
+_FEEDBACK_ORDER = {
+    "DRIVE_FB": ("State", "TickEcho", "OpenPhaseMask", "FtcActive", "ShaftSpeed", "MotorTorque"),
+    "DRIVE_FB2": ("TickEcho", "IqMain", "IqSec", "DcBusVoltage", "WindingTemp"),
+    "LOAD_FB": ("State", "TickEcho", "ArmatureCurrent", "ArmatureVoltage", "LoadTorque")}
+
+
 def _name(spec, signal, raw):
     return spec.signal(signal).choices.get(int(raw), int(raw))
 
@@ -65,6 +72,10 @@ class BenchNode(Node):
         self._controls: list[BenchControl] = []
         self.version_asked = False
         self._codes: dict[tuple[str, str], dict[str, int]] = {}
+        # the feedback frames, sent every tick: encoders for their values in SI, in the order
+        # of the methods below
+        self._send = {frame: self._sender(frame, order, {s: self._k[frame, s] for s in order})
+                      for frame, order in _FEEDBACK_ORDER.items()}
 
     # -- reception hooks ---------------------------------------------------------------------
     def _on_good(self, frame: str, values: Values, tick: int) -> None:
@@ -106,37 +117,22 @@ class BenchNode(Node):
         return out
 
     # -- transmission ------------------------------------------------------------------------
-    def _si(self, frame: str, signal: str, value: float) -> float:
-        k = self._k[frame, signal]
-        return value if k == 1.0 else value / k
-
     def drive_fb(self, cmd_tick: int, speed: float, torque: float, state: str | int,
                  open_phase_mask: int, ftc_active: bool) -> can.Message:
         """DRIVE_FB answering the HOST_CMD whose Tick was ``cmd_tick`` (speed rad/s, torque N·m)."""
-        return self._frame("DRIVE_FB", {
-            "State": self._code("DRIVE_FB", "State", state), "TickEcho": cmd_tick & 0xFF,
-            "OpenPhaseMask": open_phase_mask, "FtcActive": int(bool(ftc_active)),
-            "ShaftSpeed": self._si("DRIVE_FB", "ShaftSpeed", speed),
-            "MotorTorque": self._si("DRIVE_FB", "MotorTorque", torque)})
+        return self._send["DRIVE_FB"](self._code("DRIVE_FB", "State", state), cmd_tick & 0xFF,
+                                      open_phase_mask, int(bool(ftc_active)), speed, torque)
 
     def drive_fb2(self, cmd_tick: int, iq_main: float, iq_sec: float, v_dc: float,
                   winding_temp: float) -> can.Message:
         """DRIVE_FB2 (currents A, DC-bus voltage V, winding temperature °C)."""
-        return self._frame("DRIVE_FB2", {
-            "TickEcho": cmd_tick & 0xFF,
-            "IqMain": self._si("DRIVE_FB2", "IqMain", iq_main),
-            "IqSec": self._si("DRIVE_FB2", "IqSec", iq_sec),
-            "DcBusVoltage": self._si("DRIVE_FB2", "DcBusVoltage", v_dc),
-            "WindingTemp": self._si("DRIVE_FB2", "WindingTemp", winding_temp)})
+        return self._send["DRIVE_FB2"](cmd_tick & 0xFF, iq_main, iq_sec, v_dc, winding_temp)
 
     def load_fb(self, cmd_tick: int, i_a: float, v_a: float, torque: float,
                 state: str | int) -> can.Message:
         """LOAD_FB (armature current A, armature voltage V, load torque N·m)."""
-        return self._frame("LOAD_FB", {
-            "State": self._code("LOAD_FB", "State", state), "TickEcho": cmd_tick & 0xFF,
-            "ArmatureCurrent": self._si("LOAD_FB", "ArmatureCurrent", i_a),
-            "ArmatureVoltage": self._si("LOAD_FB", "ArmatureVoltage", v_a),
-            "LoadTorque": self._si("LOAD_FB", "LoadTorque", torque)})
+        return self._send["LOAD_FB"](self._code("LOAD_FB", "State", state), cmd_tick & 0xFF,
+                                     i_a, v_a, torque)
 
     def version_answers(self, protocol_version: int) -> list[can.Message]:
         """DRIVE_VERSION and LOAD_VERSION, each controller saying which protocol it speaks."""

@@ -103,7 +103,7 @@ class FrameCodec:
         self.fast = all(s.little_endian and not s.is_float for s in spec.signals) and spec.dlc <= 8
         self.source = self._generate() if self.fast else ""
         if self.fast:
-            ns: dict[str, Any] = {"_round": round, "_fail": self._fail, "_crc": self._crc}
+            ns = self._namespace()
             exec(compile(self.source, f"<codec {spec.name}>", "exec"), ns)  # noqa: S102 (own source)
             self.encode: Callable[[Mapping[str, float]], bytes] = ns["encode"]
             self.decode: Callable[[bytes], Values] = ns["decode"]
@@ -116,37 +116,12 @@ class FrameCodec:
     # -- code generation ---------------------------------------------------------------------
     def _generate(self) -> str:
         spec = self.spec
-        sigs = [s for s in spec.signals if s.name in self.inputs]
-        lines = ["def encode(v):", "    try:"]
-        for i, s in enumerate(sigs):
-            lines.append(f"        x{i} = v[{s.name!r}]")
-        checks = []
-        for i, s in enumerate(sigs):
-            lo = s.minimum if s.minimum is not None else None
-            hi = s.maximum if s.maximum is not None else None
-            if lo is None or hi is None:  # no DBC range: the raw field is the limit
-                a, b = raw_bounds(s)
-                lo, hi = (a * s.scale + s.offset, b * s.scale + s.offset)
-                lo, hi = min(lo, hi), max(lo, hi)
-            checks.append(f"{lo!r} <= x{i} <= {hi!r}")
-        lines.append("        if not (" + " and ".join(checks) + "):")
-        lines.append("            _fail(v, None)")
-        terms = []
-        for i, s in enumerate(sigs):
-            mask = (1 << s.length) - 1
-            term = f"(({_raw_expr(s, f'x{i}')} & {mask:#x}) << {s.start})"
-            terms.append(term)
-        lines.append("        w = " + " | ".join(terms))
-        lines.append("    except (KeyError, TypeError) as exc:")
-        lines.append("        _fail(v, exc)")
-        if self._crc is not None:
-            crc = spec.signal(CRC_SIGNAL)
-            shift = f" << {crc.start}" if crc.start else ""
-            lines.append(f"    return (w | _crc(w.to_bytes({spec.dlc}, 'little')){shift})"
-                         f".to_bytes({spec.dlc}, 'little')")
-        else:
-            lines.append(f"    return w.to_bytes({spec.dlc}, 'little')")
-
+        names = ", ".join(f"v[{n!r}]" for n in self.inputs)
+        lines = ["def encode(v):", "    try:", f"        args = ({names},)",
+                 "    except (KeyError, TypeError) as exc:", "        _fail(v, exc)",
+                 "    return pack(*args)", ""]
+        lines += self._pack_source("pack", self.inputs).splitlines()
+        lines.append("")
         halves = spec.dlc > 4
         unpack = ["    w = int.from_bytes(p, 'little')"]
         if halves:
@@ -173,6 +148,73 @@ class FrameCodec:
             lines.append(f"        {s.name!r}: {_phys_expr(s, f'r{i}')},")
         lines.append("    }")
         return "\n".join(lines) + "\n"
+
+    def _pack_source(self, fname: str, order: tuple[str, ...],
+                     divisors: Mapping[str, float] | None = None) -> str:
+        """Source of ``fname(...)``: the payload from every input signal's DBC value given
+        positionally in ``order``; a signal with a divisor takes its value divided by it first
+        (an SI value and the factor to the DBC unit). The checks and the arithmetic are the
+        dict encoder's, so the bytes are the same."""
+        spec = self.spec
+        if sorted(order) != sorted(self.inputs):
+            raise ValueError(f"{self.name}: a packer takes every input signal once "
+                             f"({', '.join(self.inputs)}), got {', '.join(order)}")
+        divisors = divisors or {}
+        index = {n: i for i, n in enumerate(self.inputs)}
+        sigs = [s for s in spec.signals if s.name in self.inputs]
+        lines = [f"def {fname}({', '.join(f'x{index[n]}' for n in order)}):", "    try:"]
+        for n in order:
+            if divisors.get(n, 1.0) != 1.0:
+                lines.append(f"        x{index[n]} = x{index[n]} / {divisors[n]!r}")
+        checks = []
+        for i, s in enumerate(sigs):
+            lo = s.minimum if s.minimum is not None else None
+            hi = s.maximum if s.maximum is not None else None
+            if lo is None or hi is None:  # no DBC range: the raw field is the limit
+                a, b = raw_bounds(s)
+                lo, hi = (a * s.scale + s.offset, b * s.scale + s.offset)
+                lo, hi = min(lo, hi), max(lo, hi)
+            checks.append(f"{lo!r} <= x{i} <= {hi!r}")
+        args = ", ".join(f"x{i}" for i in range(len(sigs)))
+        lines.append("        if not (" + " and ".join(checks) + "):")
+        lines.append(f"            _fail(_values(({args},)), None)")
+        terms = []
+        for i, s in enumerate(sigs):
+            mask = (1 << s.length) - 1
+            terms.append(f"(({_raw_expr(s, f'x{i}')} & {mask:#x}) << {s.start})")
+        lines.append("        w = " + " | ".join(terms))
+        lines.append("    except TypeError as exc:")
+        lines.append(f"        _fail(_values(({args},)), exc)")
+        if self._crc is not None:
+            crc = spec.signal(CRC_SIGNAL)
+            shift = f" << {crc.start}" if crc.start else ""
+            lines.append(f"    return (w | _crc(w.to_bytes({spec.dlc}, 'little')){shift})"
+                         f".to_bytes({spec.dlc}, 'little')")
+        else:
+            lines.append(f"    return w.to_bytes({spec.dlc}, 'little')")
+        return "\n".join(lines) + "\n"
+
+    def packer(self, order: tuple[str, ...], divisors: Mapping[str, float] | None = None
+               ) -> Callable[..., bytes]:
+        """An encoder taking the input signals' values positionally in ``order`` (each input
+        once; see :meth:`_pack_source` for ``divisors``): what a sender calls every tick,
+        without building a dict of values. Same bytes and errors as :meth:`encode`."""
+        if not self.fast:
+            def pack(*args):
+                values = dict(zip(order, args))
+                for n, k in (divisors or {}).items():
+                    values[n] = values[n] / k if k != 1.0 else values[n]
+                return self.encode_cantools(values)
+            return pack
+        ns = self._namespace()
+        exec(compile(self._pack_source("pack", tuple(order), divisors),  # noqa: S102 (own source)
+                     f"<codec {self.name} packer>", "exec"), ns)
+        return ns["pack"]
+
+    def _namespace(self) -> dict[str, Any]:
+        inputs = self.inputs
+        return {"_round": round, "_fail": self._fail, "_crc": self._crc,
+                "_values": lambda args: dict(zip(inputs, args))}
 
     # -- errors ------------------------------------------------------------------------------
     def _fail(self, values: Mapping[str, Any], exc: BaseException | None):

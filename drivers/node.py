@@ -66,3 +66,29 @@ class Node:
         frame_id, payload = self._payload(name, values)
         return can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
                            dlc=len(payload), check=False)
+
+    def _sender(self, name: str, order: tuple[str, ...],
+                divisors: Mapping[str, float] | None = None):
+        """``send(*values) -> can.Message``: :meth:`_frame` of ``name`` for values given
+        positionally in ``order`` (every input signal but the counter; ``divisors`` as in
+        :meth:`drivers.codec.FrameCodec.packer`), built once for a frame sent every tick."""
+        entry = self._tx[name]
+        fc, _, modulus = entry
+        frame_id, message = fc.frame_id, can.Message
+        if not modulus:
+            pack = fc.packer(order, divisors)
+
+            def send(*values):
+                payload = pack(*values)
+                return message(arbitration_id=frame_id, data=payload, is_extended_id=False,
+                               dlc=len(payload), check=False)
+            return send
+        pack = fc.packer((COUNTER_SIGNAL, *order), divisors)
+
+        def send_counted(*values):
+            counter = entry[1]
+            payload = pack(counter, *values)
+            entry[1] = next_counter(counter, modulus)   # only once the frame was encoded
+            return message(arbitration_id=frame_id, data=payload, is_extended_id=False,
+                           dlc=len(payload), check=False)
+        return send_counted

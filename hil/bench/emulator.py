@@ -131,15 +131,16 @@ class Emulator:
         latched = _LATCH_STATE.get(self.latched)
         state = latched or ("RUNNING" if d.state != DriveMode.OFF else "READY")
         load_state = latched or ("RUNNING" if ld.state != LoadMode.OFF else "READY")
-        try:
-            return self.node.answer(
-                cmd_tick,
-                drive=dict(speed=d.speed, torque=d.torque, state=state,
-                           open_phase_mask=d.open_phase_mask, ftc_active=d.ftc_active),
-                load=dict(i_a=ld.armature_current, v_a=ld.armature_voltage,
-                          torque=ld.load_torque, state=load_state),
-                drive_slow=dict(iq_main=d.iq_main, iq_sec=d.iq_sec, v_dc=d.udc,
-                                winding_temp=d.winding_temp))
+        node = self.node
+        try:   # node.answer's frames, without its keyword dicts (every tick)
+            frames = [node.drive_fb(cmd_tick, d.speed, d.torque, state, d.open_phase_mask,
+                                    d.ftc_active),
+                      node.load_fb(cmd_tick, ld.armature_current, ld.armature_voltage,
+                                   ld.load_torque, load_state)]
+            if node.fb2_due(cmd_tick):
+                frames.append(node.drive_fb2(cmd_tick, d.iq_main, d.iq_sec, d.udc,
+                                             d.winding_temp))
+            return frames
         except EncodeError as exc:  # a model value the protocol cannot carry: say nothing false
             self.counts.unsendable += 1
             self.counts.log.append((cmd_tick, f"feedback not sendable: {exc}"))

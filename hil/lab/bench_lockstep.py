@@ -1,115 +1,236 @@
-"""``hil sil``'s real-time factor with the electrical bench model on maneuver_120s (target
-≥ 5×), and what the bench emulator and the host tick each cost per 1 ms tick (the CPU share
-``hil bench`` and ``hil run`` will need at 1 kHz).
+"""``hil sil``'s real-time factor with the electrical bench model (targets: ≥ 20× healthy, ≥ 15×
+with a phase open before reconfiguration), and the split of a 1 ms tick's cost into its parts:
+the host tick, the codec (every frame encoded and decoded, both ends), the emulator's CAN node,
+the bench model, and the lockstep loop around them.
 
 Both are measured on the pieces ``hil sil`` is built from (open_session → HostTick + Emulator →
-run_sil), the first run untouched, the second with each call timed. hil.lab.benchmarks puts
-them in its table; alone:
+run_sil): the real-time factor on a run left untouched, the split on a second run with a clock
+around each part (its clocks add to the parts they wrap: the split's sum exceeds the untouched
+tick by that much, stated in the table). Per-tick figures are medians over the ticks of each
+case, robust against the time slices other processes take on a shared machine.
 
-    .venv/bin/python -m hil.lab.bench_lockstep [--quick]
+    .venv/bin/python -m hil.lab.bench_lockstep [--quick] [--save FILE.json] [--against FILE.json]
+
+``--save`` keeps this run's split; ``--against`` prints a saved split beside this one (the
+same script run on an older tree with ``PYTHONPATH=that/tree`` gives the "before" column).
+hil.lab.benchmarks puts the real-time factors and the per-tick costs in its table.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
-from hil.host.timing import nearest_rank
-from hil.lab._rows import Row, Skipped, text_table
+from hil.lab._rows import Row, Skipped
+from hil.scenario import Event, Scenario
 from hil.session import open_session
 from hil.sil import run_sil
 
 CYCLE = "maneuver_120s"
 QUICK_S = 15.0       # simulated seconds in --quick
-TARGET_RTF = 5.0     # target: hil sil with the electrical model at least 5× real time
+TARGETS = {"healthy": 20.0, "phase 1 open, before reconfiguration": 15.0}
+PARTS = ("host tick", "codec", "emulator node", "bench model", "lockstep loop")
+# a phase open from the cycle's start, never reconfigured: the drive's costliest electrical state
+OPEN_BEFORE_FTC = Scenario("open_phase_1_no_ftc", "phase 1 open from the start, no reconfiguration",
+                           (Event(t=0.0, open_phases=(1,)),))
 
 
-def _pieces(duration):
+def _pieces(case: str, duration):
     session = open_session(cycle=CYCLE, duration=duration)
+    scenario = session.scenario if case == "healthy" else OPEN_BEFORE_FTC
     s = session.settings
-    host = HostTick(s, session.plant, session.cycle, session.scenario, duration=duration)
+    host = HostTick(s, session.plant, session.cycle, scenario, duration=duration)
     emulator = Emulator(session.bench, s.dt, accept_bench_ctrl=True)
     return session, host, emulator, int((host.duration + 30.0) / s.dt)
 
 
-def real_time_factor(duration):
-    session, host, emulator, limit = _pieces(duration)
+def real_time_factor(case: str, duration) -> tuple[float, float, float, bool]:
+    """(wall ×, CPU ×, CPU µs per tick, electrical) of an untouched lockstep run."""
+    session, host, emulator, limit = _pieces(case, duration)
+    emulator.model.step(emulator.model.reset(), _idle())   # the kernel loaded before the clock
     t0, c0 = time.perf_counter(), time.process_time()
     result = run_sil(host, emulator, limit)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     simulated = result.ticks * session.settings.dt
-    return simulated / wall, simulated / cpu, session.bench.electrical
+    return simulated / wall, simulated / cpu, cpu / result.ticks * 1e6, session.bench.electrical
 
 
-def per_tick_costs(duration) -> tuple[np.ndarray, np.ndarray, float]:
-    """CPU ns per tick spent in HostTick.step and in Emulator.handle (all frames of that tick).
+def _idle():
+    from hil.bench.model import BenchCommand
+    return BenchCommand()
 
-    Thread CPU time, not wall time: on a shared VM a wall-clock p99 is mostly the time slices of
-    other processes (4 ms preemptions at load 4 on 2 vCPUs), not the cost of the call."""
-    session, host, emulator, limit = _pieces(duration)
-    host_ns = np.zeros(limit, dtype=np.int64)
-    emu_ns = np.zeros(limit, dtype=np.int64)
-    clock = time.thread_time_ns
-    step, handle = host.step, emulator.handle
 
-    def timed_step(k, frames):
+class _Clocks:
+    """Nanoseconds per tick spent in each part, the codec's counted apart from the part that
+    called it (host tick or emulator node)."""
+
+    def __init__(self, limit: int):
+        self.ns = {p: [0] * limit for p in PARTS}
+        self.k = 0
+        self.codec = 0          # codec ns of the current host or node call
+        self.model = 0
+
+    def wrap_codec(self, fn):
+        clock = time.perf_counter_ns
+
+        def timed(*a):
+            t0 = clock()
+            out = fn(*a)
+            self.codec += clock() - t0
+            return out
+        return timed
+
+
+def _instrument(host: HostTick, emulator: Emulator, clocks: _Clocks) -> None:
+    """Clocks around each part of this run's pieces (instance attributes: this run only)."""
+    for codec in (host.drivers.codec, emulator.node.codec):
+        for fc in codec.frames.values():
+            for name in ("encode", "decode", "decode_checked", "crc"):
+                setattr(fc, name, clocks.wrap_codec(getattr(fc, name)))
+    for receiver in (host.drivers.receiver, emulator.node.receiver):
+        for stream in receiver._streams.values():   # bound the codec's functions at start-up
+            stream.decode_checked = stream.codec.decode_checked
+            stream.crc = stream.codec.crc
+    clock = time.perf_counter_ns
+    step, handle, release = host.step, emulator.handle, emulator.release
+    model_step = emulator.model.step
+    ns = clocks.ns
+
+    def timed_model(*a):
         t0 = clock()
-        out = step(k, frames)
-        host_ns[k] += clock() - t0
+        out = model_step(*a)
+        clocks.model += clock() - t0
         return out
 
-    def timed_handle(msg, k):
+    def timed_step(k, *a):
+        clocks.k, clocks.codec = k, 0
         t0 = clock()
-        out = handle(msg, k)
-        emu_ns[k] += clock() - t0
+        out = step(k, *a)
+        ns["host tick"][k] += clock() - t0 - clocks.codec
+        ns["codec"][k] += clocks.codec
         return out
 
-    host.step, emulator.handle = timed_step, timed_handle   # instance attributes: this run only
+    def timed_node(fn):
+        def timed(msg, *a):
+            k = clocks.k
+            clocks.codec = clocks.model = 0
+            t0 = clock()
+            out = fn(msg, *a)
+            ns["emulator node"][k] += clock() - t0 - clocks.codec - clocks.model
+            ns["codec"][k] += clocks.codec
+            ns["bench model"][k] += clocks.model
+            return out
+        return timed
+
+    host.step = timed_step
+    emulator.handle = timed_node(handle)
+    emulator.release = timed_node(release)
+    emulator.model.step = timed_model
+
+
+def split(case: str, duration) -> dict[str, float]:
+    """Median µs per tick of each part over the run (the loop: the tick's rest)."""
+    session, host, emulator, limit = _pieces(case, duration)
+    emulator.model.step(emulator.model.reset(), _idle())
+    clocks = _Clocks(limit)
+    _instrument(host, emulator, clocks)
+    clock = time.perf_counter_ns
+    ends = [0] * (limit + 1)
+    original_step = host.step
+
+    def step_and_mark(k, *a):                  # the tick's boundaries, for the loop's share
+        ends[k] = clock()
+        return original_step(k, *a)
+
+    host.step = step_and_mark
     result = run_sil(host, emulator, limit)
     n = result.ticks
-    return host_ns[:n], emu_ns[:n], session.settings.dt
+    ends[n] = clock()
+    parts = {p: v[1:n - 1] for p, v in clocks.ns.items()}
+    whole = [ends[k + 1] - ends[k] for k in range(1, n - 1)]
+    parts["lockstep loop"] = [w - sum(parts[p][i] for p in PARTS[:-1])
+                              for i, w in enumerate(whole)]
+    out = {p: statistics.median(v) / 1e3 for p, v in parts.items()}
+    out["sum of the parts"] = sum(out[p] for p in PARTS)
+    out["ticks"] = n
+    return out
 
 
 def measure(quick: bool, work: Path) -> list[Row | Skipped]:
+    """The rows for hil.lab.benchmarks: real-time factors and the tick's split, per case."""
     duration = QUICK_S if quick else None
-    rtf, rtf_cpu, electrical = real_time_factor(duration)
     label = f"{CYCLE}{f' (first {QUICK_S:g} s)' if quick else ''}"
-    model = "electrical" if electrical else "mechanical"
-    rows: list[Row | Skipped] = [
-        Row(f"hil sil {label}, {model} bench, real-time factor (target ≥ 5×)", rtf, "×",
-            "target", TARGET_RTF, source="hil.lab.bench_lockstep (hil.sil.run_sil)"),
+    rows: list[Row | Skipped] = []
+    for case, target in TARGETS.items():
+        rtf, rtf_cpu, _, electrical = real_time_factor(case, duration)
+        model = "electrical" if electrical else "mechanical"
+        src = "hil.lab.bench_lockstep (hil.sil.run_sil)"
+        rows.append(Row(f"hil sil {label}, {model} bench, {case}, real-time factor "
+                        f"(target ≥ {target:g}×)", rtf, "×", "target", target, source=src))
         # on a shared VM the wall clock also counts other processes' time slices
-        Row(f"hil sil {label}, the same on process CPU time", rtf_cpu, "×", "target", TARGET_RTF,
-            source="hil.lab.bench_lockstep (time.process_time)")]
-    host_ns, emu_ns, dt = per_tick_costs(duration)
-    tick_us = dt * 1e6
-    for name, ns in (("bench emulator per HOST_CMD", emu_ns), ("host tick", host_ns)):
-        v = np.sort(ns[ns > 0]) / 1e3
-        src = "hil.lab.bench_lockstep (thread CPU time)"
-        rows.append(Row(f"{name}, CPU mean per 1 ms tick (= CPU share at 1 kHz)", float(v.mean()),
-                        "µs", "tick", tick_us, source=src))
-        rows.append(Row(f"{name}, CPU p99 per tick", float(nearest_rank(v, 99)), "µs", "tick",
-                        tick_us, source=src))
+        rows.append(Row(f"hil sil {label}, {model} bench, {case}, the same on process CPU time",
+                        rtf_cpu, "×", "target", target, source=src + " (time.process_time)"))
+        got = split(case, duration)
+        for part in PARTS:
+            rows.append(Row(f"{case}: {part}, median µs per 1 ms tick", got[part], "µs",
+                            "tick", 1e3, source="hil.lab.bench_lockstep (clocked run)"))
     return rows
+
+
+def run_cases(duration) -> dict:
+    result = {}
+    for case in TARGETS:
+        rtf, rtf_cpu, cpu_us, _ = real_time_factor(case, duration)
+        result[case] = {"real-time × (wall)": rtf, "real-time × (CPU)": rtf_cpu,
+                        "CPU µs per tick, untouched run": cpu_us, **split(case, duration)}
+    return result
+
+
+def side_by_side(now: dict, before: dict | None) -> str:
+    keys = ["real-time × (wall)", "real-time × (CPU)", "CPU µs per tick, untouched run",
+            *PARTS, "sum of the parts"]
+    head = ["per tick (µs, medians) / real time ×"]
+    for case in now:
+        if before is not None:
+            head += [f"{case}: before", "now"]
+        else:
+            head.append(case)
+    body = []
+    for key in keys:
+        row = [key]
+        for case, got in now.items():
+            if before is not None:
+                row.append(f"{before.get(case, {}).get(key, float('nan')):.1f}")
+            row.append(f"{got[key]:.1f}")
+        body.append(row)
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+    line = lambda r: "  ".join(c.ljust(widths[0]) if i == 0 else c.rjust(widths[i])  # noqa: E731
+                               for i, c in enumerate(r))
+    return "\n".join([line(head), "  ".join("-" * w for w in widths), *map(line, body)])
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help=f"the first {QUICK_S:g} s of the cycle")
+    ap.add_argument("--save", type=Path, metavar="FILE.json", help="keep this run's figures")
+    ap.add_argument("--against", type=Path, metavar="FILE.json",
+                    help="print a saved run's figures beside this one's")
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="bench-lockstep-") as work:
-        got = measure(args.quick, Path(work))
-    print(text_table([r for r in got if isinstance(r, Row)]))
-    for r in got:
-        if isinstance(r, Skipped):
-            print(f"skipped: {r.what}: {r.why}")
+    before = json.loads(args.against.read_text()) if args.against else None
+    now = run_cases(QUICK_S if args.quick else None)
+    if args.save:
+        args.save.write_text(json.dumps(now, indent=1))
+    print(f"hil sil {CYCLE}{f' (first {QUICK_S:g} s)' if args.quick else ''}, electrical bench; "
+          f"targets: {', '.join(f'{c} ≥ {t:g}×' for c, t in TARGETS.items())}")
+    print(side_by_side(now, before))
+    print("The clocked run's parts include the clocks' own cost; the untouched run's CPU per "
+          "tick is the cost without them.")
     return 0
 
 
