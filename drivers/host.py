@@ -216,6 +216,10 @@ class HostDrivers(Node):
                 self._owners[f].append(ctl)
         self._plans = [self._plan(frame) for frame in self.mapping.command_frames]
         self._single = self._plans[0] if len(self._plans) == 1 else None
+        self._send_command = self._command_sender(self._single) if self._single else None
+        self._send_receipt = self._sender(self._receipt[0], (self._receipt[1], self._receipt[3],
+                                                             self._receipt[5])) \
+            if self._receipt else None
         self._estop = self.mapping.estop[0] if self.mapping.estop else None
         self._answers_plausible(timeout_ticks, answers_only)
         for frame, rules in self._compile(plausibility).items():
@@ -301,6 +305,27 @@ class HostDrivers(Node):
         return (frame, dict(self.mapping.constants.get(frame, {})), tuple(wrapped), tuple(scaled),
                 tuple(plain))
 
+    def _command_sender(self, plan):
+        """``send(args) -> can.Message``: :meth:`_encode` of a plan with its values given to the
+        frame's packer in the plan's order instead of a dict (built once; the command goes out
+        every tick)."""
+        frame, constants, wrapped, scaled, plain = plan
+        order = (*constants, *(w[0] for w in wrapped), *(c[0] for c in scaled),
+                 *(p[0] for p in plain))
+        send = self._sender(frame, order)
+        fixed = tuple(constants.values())
+
+        def command(args):
+            values = list(fixed)
+            for _, index, modulus in wrapped:
+                values.append(args[index] % modulus)
+            for _, index, factor in scaled:
+                values.append(args[index] * factor)
+            for _, index in plain:
+                values.append(args[index])
+            return send(*values)
+        return command
+
     # -- transmit ----------------------------------------------------------------------------
     def command_payloads(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
                          load_enable: bool, ftc_enable: bool) -> list[tuple[int, bytes]]:
@@ -333,11 +358,9 @@ class HostDrivers(Node):
         if self._single is None:
             raise ProtocolError(None, "this mapping spreads the command over several frames: "
                                       "use command_payloads()")
-        frame_id, payload = self._encode(self._single, (tick, speed_ref, tl, drive_enable,
-                                                        load_enable, ftc_enable))
+        msg = self._send_command((tick, speed_ref, tl, drive_enable, load_enable, ftc_enable))
         self.note_sent(tick)
-        return can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
-                           dlc=len(payload), check=False)
+        return msg
 
     def estop(self, reason: str | int = "UNSPECIFIED") -> can.Message:
         """An ESTOP frame; ``reason`` is a name of the DBC value table or a raw code."""
@@ -363,11 +386,10 @@ class HostDrivers(Node):
         digest (drivers/bench.dbc). None when the mapping has no receipt."""
         if self._receipt is None:
             return None
-        frame, tick_signal, tick_mod, drained_signal, drained_mod, digest_signal = self._receipt
+        _, _, tick_mod, _, drained_mod, _ = self._receipt
         last = self.last_drained
-        return self._frame(frame, {tick_signal: tick % tick_mod,
-                                   drained_signal: self.drained % drained_mod,
-                                   digest_signal: 0 if last is None else frame_digest(last)})
+        return self._send_receipt(tick % tick_mod, self.drained % drained_mod,
+                                  0 if last is None else frame_digest(last))
 
     # -- receive -----------------------------------------------------------------------------
     def receive(self, msg, tick: int) -> Verdict:
