@@ -97,6 +97,6 @@ def emulation_step(p: EmulationParams, s: EmulationState, dt: float, omega: floa
     # the guard acted: the reference differs from what eq. 39 wanted by more than rounding
     # (the equality first: inf == inf)
     acted = tl != wanted and not abs(tl - wanted) <= 1e-12
-    state = EmulationState(omega_prev=omega, domega_dt=domega, tl=tl, wanted=wanted,
-                           guard_ticks=s.guard_ticks + acted, primed=True)
+    # positional (omega_prev, domega_dt, tl, wanted, guard_ticks, primed): built every tick
+    state = EmulationState(omega, domega, tl, wanted, s.guard_ticks + acted, True)
     return state, tl, acted

@@ -29,7 +29,7 @@ from drivers.codec import EncodeError
 from drivers.dbc import protocol_number
 from drivers.faults import FeedbackFaults
 from drivers.receiver import Verdict
-from hil.bench.model import BenchCommand, BenchFeedback, BenchModel
+from hil.bench.model import BenchCommand, BenchFeedback, BenchModel, build_frozen
 from hil.bench.profile import BenchParams
 from hil.config import build
 from hil.errors import ConfigError
@@ -119,7 +119,9 @@ class Emulator:
         if self.latched:
             step = BenchCommand()
         else:
-            step = BenchCommand(cmd.speed_ref, cmd.tl, cmd.drive_enable, cmd.load_enable, cmd.ftc_enable)
+            step = build_frozen(BenchCommand, speed_ref=cmd.speed_ref, tl_ref=cmd.tl,
+                                drive_enable=cmd.drive_enable, load_enable=cmd.load_enable,
+                                ftc_enable=cmd.ftc_enable, torque_ref=None)
         self.state, self.fb = self.model.step(self.state, step, self.open_mask)
         return frames
 

@@ -36,7 +36,7 @@ from hil.machines.degraded import RippleTable, fit_ripple
 from hil.machines.drive import DriveModel, DriveMode, DriveState
 from hil.machines.pmsm import PMSMParams
 
-def _build(cls, **fields):
+def build_frozen(cls, **fields):
     """A frozen dataclass from all its field values, without the generated ``__init__``'s
     ``object.__setattr__`` per field (a third of a compiled tick). Only for the plain state
     and feedback classes used here: no ``__post_init__``, every field given."""
@@ -179,12 +179,12 @@ class BenchModel:
                               math.nan if cmd.torque_ref is None else cmd.torque_ref, mask)
         kernel.bench_tick(x, self._prm, *self._tables)
         v = x.tolist()
-        dx = _build(DriveState, i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
+        dx = build_frozen(DriveState, i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
                     nat_int=tuple(v[14:19]), t_ref=v[19], torque=v[20], temp=v[21],
                     mode=_DRIVE_MODES[int(v[22])], energy_in=v[23])
-        lx = _build(LoadState, ia=v[24], integral=v[25], va=v[26], mode=_LOAD_MODES[int(v[27])],
+        lx = build_frozen(LoadState, ia=v[24], integral=v[25], va=v[26], mode=_LOAD_MODES[int(v[27])],
                     energy_returned=v[28])
-        state = _build(BenchState, k=s.k + 1, omega=v[0], theta=v[1], torque=v[2],
+        state = build_frozen(BenchState, k=s.k + 1, omega=v[0], theta=v[1], torque=v[2],
                        load_torque=v[3], drive=dx, load=lx)
         self._last = (state, x)
         return state, self._feedback(state, mask, v[29], v[30])
@@ -263,10 +263,10 @@ class BenchModel:
 
     def _feedback(self, s: BenchState, mask: int, iqm: float, iqs: float) -> BenchFeedback:
         dx, lx = s.drive, s.load
-        return _build(BenchFeedback, drive=_build(
+        return build_frozen(BenchFeedback, drive=build_frozen(
             DriveFeedback, speed=s.omega, torque=s.torque, state=dx.mode, open_phase_mask=mask,
             ftc_active=dx.mode is DriveMode.FTC, iq_main=iqm, iq_sec=iqs,
-            udc=self.params.pmsm.udc, winding_temp=dx.temp), load=_build(
+            udc=self.params.pmsm.udc, winding_temp=dx.temp), load=build_frozen(
             LoadFeedback, armature_current=lx.ia, load_torque=s.load_torque,
             armature_voltage=lx.va, state=lx.mode))
 
