@@ -58,10 +58,17 @@ class Event:
             raise ValueError(f"comm: unknown fault {self.comm!r} (known: {', '.join(comm_faults())})")
 
 
+Reconfiguration = Literal["scheduled", "detected"]
+
+
 @dataclass(frozen=True)
 class ScenarioFile:
     description: str = param(doc="what the scenario tests")
     events: tuple[Event, ...] = param((), doc="events in time order")
+    reconfiguration: Reconfiguration = param(
+        "scheduled", doc="scheduled: the drive reconfigures at the scenario's reconfigure "
+                         "events; detected: it may from the start and does once it detects an "
+                         "open phase from its currents (hil.machines.open_phase)")
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,12 @@ class Scenario:
     name: str
     description: str
     events: tuple[Event, ...]
+    reconfiguration: Reconfiguration = "scheduled"
+
+    @property
+    def detected(self) -> bool:
+        """The drive reconfigures on its own detection, not at scheduled events."""
+        return self.reconfiguration == "detected"
 
     def open_mask_at(self, t: float) -> int:
         """Open-phase bit mask (bit 0 = phase 1) in force at time t."""
@@ -156,4 +169,8 @@ def load_scenario(name_or_path: str | Path, duration: float | None = None) -> Sc
                               f"{n_open} open phases is beyond the drive's fault tolerance (at most "
                               f"{MAX_OPEN_PHASES}): with 3 of 5 phases open the 2 remaining currents "
                               "must cancel and no smooth torque is possible")
-    return Scenario(path.stem, f.description, f.events)
+    if f.reconfiguration == "detected" and any(e.reconfigure is not None for e in f.events):
+        i = next(i for i, e in enumerate(f.events) if e.reconfigure is not None)
+        raise ConfigError(path, f"events[{i}].reconfigure", "a scenario with reconfiguration: "
+                                                            "detected schedules no reconfiguration")
+    return Scenario(path.stem, f.description, f.events, f.reconfiguration)

@@ -19,6 +19,7 @@ each command obeyed is logged.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -36,6 +37,7 @@ from hil.errors import ConfigError
 from hil.scenario import MAX_OPEN_PHASES, Event
 from hil.machines.drive import DriveMode
 from hil.machines.dc_machine import LoadMode
+from hil.machines.open_phase import OpenPhaseDetector
 
 
 # what a latched controller reports (DBC State table): ESTOP, or FAULT after a command timeout
@@ -56,7 +58,11 @@ class EmulatorCounts:
 
 class Emulator:
     def __init__(self, params: BenchParams, dt: float, accept_bench_ctrl: bool = False,
-                 protocol_version: int | None = None):
+                 protocol_version: int | None = None, detect_open_phases: bool = False):
+        """``detect_open_phases``: the drive finds open phases from its currents
+        (:mod:`hil.machines.open_phase`), reports those it found and reconfigures, when the
+        host allows it (FtcEnable), only once it has found one; otherwise it knows the open
+        phases at once (ideal detection) and reconfigures when the host asks."""
         self.node = BenchNode()
         # what VERSION_REQ is answered with: the DBC's own, unless told otherwise (to show a
         # host's bring-up check a controller flashed with another protocol)
@@ -71,6 +77,8 @@ class Emulator:
         self.latched = ""            # "ESTOP" or "WATCHDOG": torque off until a disabled command
         self.last_command_tick: int | None = None
         self.counts = EmulatorCounts()
+        self.detector = OpenPhaseDetector(params.pmsm.pole_pairs, dt) if detect_open_phases \
+            else None
         # the host's frames for bus recorders (HOST_RECEIPT: sent by the host, received by no
         # controller): what a controller's receive filter would keep out, neither used nor counted
         self._not_for_bench = frozenset(f.frame_id for f in self.node.codec.protocol.frames
@@ -122,7 +130,14 @@ class Emulator:
             step = build_frozen(BenchCommand, speed_ref=cmd.speed_ref, tl_ref=cmd.tl,
                                 drive_enable=cmd.drive_enable, load_enable=cmd.load_enable,
                                 ftc_enable=cmd.ftc_enable, torque_ref=None)
+        detector = self.detector
+        if detector is not None and detector.mask == 0 and step.ftc_enable:
+            step = dataclasses.replace(step, ftc_enable=False)   # none found: healthy references
         self.state, self.fb = self.model.step(self.state, step, self.open_mask)
+        if detector is not None:
+            found = detector.mask
+            if detector.sample(tick, self.state.drive.i, self.state.omega) != found:
+                self.counts.log.append((tick, f"open-phase mask {detector.mask:05b} detected"))
         return frames
 
     def _answer(self, cmd_tick: int) -> list[can.Message]:
@@ -130,12 +145,13 @@ class Emulator:
         if fb is None:  # nothing stepped yet: at rest
             self.state, fb = self.model.step(self.state, BenchCommand(), self.open_mask)
         d, ld = fb.drive, fb.load
+        mask = d.open_phase_mask if self.detector is None else self.detector.mask
         latched = _LATCH_STATE.get(self.latched)
         state = latched or ("RUNNING" if d.state != DriveMode.OFF else "READY")
         load_state = latched or ("RUNNING" if ld.state != LoadMode.OFF else "READY")
         node = self.node
         try:   # node.answer's frames, without its keyword dicts (every tick)
-            frames = [node.drive_fb(cmd_tick, d.speed, d.torque, state, d.open_phase_mask,
+            frames = [node.drive_fb(cmd_tick, d.speed, d.torque, state, mask,
                                     d.ftc_active),
                       node.load_fb(cmd_tick, ld.armature_current, ld.armature_voltage,
                                    ld.load_torque, load_state)]

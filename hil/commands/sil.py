@@ -81,7 +81,8 @@ def sil_run(session, args, out):
 
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
-    emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True)
+    emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
+                        detect_open_phases=session.scenario.detected)
     # the longest a run can take: waiting for the controllers, settling, arming, the cycle,
     # stopping; then it has ended by itself, in SAFE or FAULT
     s = settings.supervisor

@@ -87,7 +87,7 @@ class HostTick:
         self._next_event = 0
         # trace time of the next scenario event (inf: none left): step() tests only this
         self._next_event_t = scenario.events[0].t if scenario.events else math.inf
-        self._ftc = False
+        self._ftc = scenario.detected     # detected: the drive may reconfigure from the start
         self._mode = Mode.INIT
         # open phases the drive reports that no event of the scenario opens: the bench was
         # changed from outside the run (a stranger's BENCH_CTRL, a real phase failure)
