@@ -25,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+from drivers.codec import FrameCodec
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
 from hil.lab._rows import Row, Skipped
@@ -70,7 +71,7 @@ class _Clocks:
     """Nanoseconds per tick spent in each part, the codec's counted apart from the part that
     called it (host tick or emulator node)."""
 
-    def __init__(self, limit: int):
+    def __init__(self, limit: int):   # limit: ticks, at least the run's
         self.ns = {p: [0] * limit for p in PARTS}
         self.k = 0
         self.codec = 0          # codec ns of the current host or node call
@@ -136,9 +137,16 @@ def _instrument(host: HostTick, emulator: Emulator, clocks: _Clocks) -> None:
 
 def split(case: str, duration) -> dict[str, float]:
     """Median µs per tick of each part over the run (the loop: the tick's rest)."""
-    session, host, emulator, limit = _pieces(case, duration)
+    clocks = _Clocks(int((1e5 if duration is None else duration + 30.0) / 1e-3) + 1)
+    packer = getattr(FrameCodec, "packer", None)
+    if packer is not None:   # the encoders the senders build at construction, clocked too
+        FrameCodec.packer = lambda *a, **kw: clocks.wrap_codec(packer(*a, **kw))
+    try:
+        session, host, emulator, limit = _pieces(case, duration)
+    finally:
+        if packer is not None:
+            FrameCodec.packer = packer
     emulator.model.step(emulator.model.reset(), _idle())
-    clocks = _Clocks(limit)
     _instrument(host, emulator, clocks)
     clock = time.perf_counter_ns
     ends = [0] * (limit + 1)
