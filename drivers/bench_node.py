@@ -113,7 +113,9 @@ class BenchNode(Node):
         self._controls.append(ctrl)
 
     def take_controls(self) -> list[BenchControl]:
-        out, self._controls = self._controls, []
+        out = self._controls
+        if out:
+            self._controls = []
         return out
 
     # -- transmission ------------------------------------------------------------------------

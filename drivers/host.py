@@ -396,7 +396,11 @@ class HostDrivers(Node):
         """:meth:`Node.receive`, each frame counted for the receipt, whatever its class."""
         self.drained += 1
         self.last_drained = msg
-        return Node.receive(self, msg, tick)
+        reception = self.receiver.classify(msg, tick)   # Node.receive, its hook inlined
+        self.last_reception = reception
+        if reception.verdict is Verdict.GOOD:
+            self._on_good(reception.frame, reception.values, tick)
+        return reception.verdict
 
     def _on_good(self, frame: str, values: Values, tick: int) -> None:
         for ctl in self._owners[frame]:
