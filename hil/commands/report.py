@@ -23,6 +23,10 @@ def add_parser(sub) -> None:
     p.add_argument("--no-reference", action="store_true",
                    help="do not recompute the full-scale reference when the run has no "
                         "overlay figure")
+    p.add_argument("--beside", type=Path, default=None, metavar="HEALTHY_RUN",
+                   help="a healthy run directory: show the paper's Figs. 20-28 of this (faulty) "
+                        "run beside it, in p.u., with the torque ripple before and after "
+                        "reconfiguration")
     p.set_defaults(func=run)
 
 
@@ -30,7 +34,8 @@ def run(args) -> int:
     from hil.report import write_report  # matplotlib: only for a report that is written
 
     try:
-        out = write_report(args.run_dir, args.out, reference=not args.no_reference)
+        out = write_report(args.run_dir, args.out, reference=not args.no_reference,
+                           beside=args.beside)
     except (TypeError, AttributeError, KeyError, IndexError, ValueError) as exc:
         if isinstance(exc, ConfigError):
             raise

@@ -18,19 +18,22 @@ from hil.report.rundir import FRAME_LOGS, KNOWN_FILES, RunDir, load_run
 MAX_EVENTS = 300   # event-log rows shown; the rest are counted
 
 
-def write_report(run_dir: Path, out: Path | None = None, *, reference: bool = True) -> Path:
+def write_report(run_dir: Path, out: Path | None = None, *, reference: bool = True,
+                 beside: Path | None = None) -> Path:
     """Write the report of ``run_dir`` to ``out`` (default RUN_DIR/report.html); returns its path.
 
     ``reference=False`` skips recomputing the full-scale reference of an emulated run whose
     directory holds no overlay figure (it costs a ``simulate`` of the cycle at the tick rate).
+    ``beside``: a healthy run to show the figures beside (hil.report.faulty).
     Raises ConfigError when ``run_dir`` is not a run directory or a file in it is unreadable.
     """
     run_dir = Path(run_dir)
     run = load_run(run_dir)
+    healthy = load_run(Path(beside)) if beside is not None else None
     out = Path(out) if out is not None else run_dir / "report.html"
     ctx = run_context(run)
     with tempfile.TemporaryDirectory(prefix="hil-report-") as tmp:
-        text = render(run, ctx, Path(tmp), reference)
+        text = render(run, ctx, Path(tmp), reference, healthy)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(text, encoding="utf-8")
@@ -39,7 +42,8 @@ def write_report(run_dir: Path, out: Path | None = None, *, reference: bool = Tr
     return out
 
 
-def render(run: RunDir, ctx: RunContext, work: Path, reference: bool = True) -> str:
+def render(run: RunDir, ctx: RunContext, work: Path, reference: bool = True,
+           healthy: RunDir | None = None) -> str:
     paper = paper_figures(run, ctx, work)
     bench = bench_figure(ctx, work)
     if reference or run.png("overlay_reference"):
@@ -53,6 +57,7 @@ def render(run: RunDir, ctx: RunContext, work: Path, reference: bool = True) -> 
         _what_ran(run, ctx),
         _comparison(run, ov, recomputed),
         _figures(run, paper, bench),
+        _beside(run, healthy, work),
         _timing(run, period_us, work),
         _frames(run),
         _events(run),
@@ -155,6 +160,17 @@ def _figures(run: RunDir, paper: list[Figure], bench: Figure | None) -> str:
     if bench is None and run.signals is not None and "i_a_A" not in run.signals:
         body += h.note("no DC-load current: signals.csv has no i_a_A column (not an emulated run)")
     return h.section("Figures (cf. the paper's §IV–V)", body, "figures")
+
+
+def _beside(run: RunDir, healthy: RunDir | None, work: Path) -> str:
+    if healthy is None:
+        return ""
+    for r in (run, healthy):
+        if r.signals is None or r.manifest is None or "i_a_A" not in r.signals:
+            return h.section("Beside the healthy run", h.absent(
+                f"{r.path}: not an emulated run with signals.csv and manifest.json"))
+    from hil.report.faulty import section
+    return section(run, healthy, work)
 
 
 def _timing(run: RunDir, period_us: float | None, work: Path) -> str:
