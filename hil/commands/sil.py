@@ -80,6 +80,10 @@ def sil_run(session, args, out):
     from hil.sil import run_sil
 
     settings = session.settings
+    if session.scenario.detected and not session.bench.electrical:
+        raise ConfigError(session.scenario.name, "reconfiguration", "detected needs the electrical "
+                          "bench model (the mechanical mode has no phase currents to detect "
+                          "from): drop --mechanical or schedule the reconfiguration")
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
                         detect_open_phases=session.scenario.detected)

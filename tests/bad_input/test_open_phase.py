@@ -16,3 +16,10 @@ def test_a_bad_reconfiguration_is_refused(fails, tmp_path, body, key, words):
     p.write_text("description: test\n" + body)
     fails(["sil", "--mechanical", "--no-figures", "--out", tmp_path / "run", "--scenario", p],
           str(p), key, words)
+
+
+def test_a_detected_reconfiguration_needs_the_electrical_model(fails, tmp_path):
+    p = tmp_path / "detected.yaml"
+    p.write_text("description: test\nreconfiguration: detected\nevents: []\n")
+    fails(["sil", "--mechanical", "--no-figures", "--out", tmp_path / "run", "--scenario", p],
+          "detected", "reconfiguration", "electrical")
