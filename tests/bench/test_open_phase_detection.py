@@ -109,8 +109,12 @@ def test_no_false_trip_over_the_healthy_maneuver():
 
 
 @pytest.mark.slow
-def test_no_false_trip_over_the_healthy_full_cycle():
-    """The whole 45,000 s danish_seine cycle, electrical (about an hour on this machine)."""
+def test_no_false_trip_over_the_healthy_full_cycle(request):
+    """The whole 45,000 s danish_seine cycle, electrical (an hour of a quiet core, hours on a
+    shared one): only when asked for with ``-m slow``, never in the default (CI) run."""
+    expr = request.config.getoption("markexpr") or ""
+    if "slow" not in expr or "not slow" in expr:
+        pytest.skip("the whole cycle takes an hour or more: run with -m slow")
     scenario = Scenario("healthy detected", "no faults", (), "detected")
     host, emulator = _sil(scenario, None, cycle="danish_seine")
     assert host.mode.name == "SAFE" and not host.failed
