@@ -80,6 +80,10 @@ def sil_run(session, args, out):
     from hil.session.lockstep import run_sil
 
     settings = session.settings
+    if session.scenario.detected and not session.bench.electrical:
+        raise ConfigError(session.scenario.name, "reconfiguration", "detected needs the electrical "
+                          "bench model (the mechanical mode has no phase currents to detect "
+                          "from): drop --mechanical or schedule the reconfiguration")
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
     if host.harness is None and any(e.open_phases or e.close_phases or e.comm
                                     for e in session.scenario.events):
@@ -87,7 +91,7 @@ def sil_run(session, args, out):
                                                    "fault-injection frame: a scenario's faults "
                                                    "cannot reach the emulator")
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
-                        mapping=settings.mapping)
+                        mapping=settings.mapping, detect_open_phases=session.scenario.detected)
     # the longest a run can take: waiting for the controllers, settling, arming, the cycle,
     # stopping; then it has ended by itself, in SAFE or FAULT
     s = settings.supervisor
