@@ -339,6 +339,10 @@ class HostDrivers(Node):
         return can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
                            dlc=len(payload), check=False)
 
+    def link_frames(self, tick: int) -> list[can.Message]:
+        """Frames of another protocol after the command (drivers.cia402): none here."""
+        return []
+
     def estop(self, reason: str | int = "UNSPECIFIED") -> can.Message:
         """An ESTOP frame; ``reason`` is a name of the DBC value table or a raw code."""
         if self._estop is None:

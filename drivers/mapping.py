@@ -10,7 +10,8 @@ a mapping file of the same shape (example: ``tests/drivers/data/``)::
     command: {speed_ref: CMD.Speed, tl: CMD.Torque, drive_enable: CMD.Run, ...}
     constants: {CMD.Mode: 2}        # command-frame signals no domain value fills
     drive:   {speed: FB.Speed, torque: FB.Torque, state: FB.Status}
-    load:    {torque: LFB.Torque}
+    load:    {torque: LFB.Torque}      # or the DC load as a CiA 402 node:
+    # load:  {cia402: {eds: dc_load.eds, node: 2}}   (drivers/cia402.py)
     estop:   {reason: STOP.Code}    # optional
     receipt: {tick: RX.Tick, drained: RX.Count, digest: RX.Last}   # optional: see below
     states:  {FB.Status: {3: RUNNING}}   # optional: raw value -> state name, if the DBC has none
@@ -72,6 +73,7 @@ class DriverMapping:
     load: tuple[Binding, ...]
     estop: tuple[Binding, ...]
     receipt: tuple[Binding, ...] = ()
+    cia402: Any = None                # drivers.cia402.Cia402Config: the load is a CiA 402 node
 
     @property
     def command_frames(self) -> tuple[str, ...]:
@@ -100,10 +102,18 @@ def load_mapping(path: str | Path | None = None) -> DriverMapping:
 
     states = _states(path, protocol, data.get("states") or {})
     sections = {}
+    cia402 = None
     for section, names in SECTIONS.items():
         entries = data.get(section) or {}
         if not isinstance(entries, Mapping):
             raise ConfigError(path, section, "expected a mapping of value: FRAME.Signal")
+        if section == "load" and "cia402" in entries:
+            if len(entries) > 1:
+                raise ConfigError(path, "load", "a CiA 402 load has no DBC signals: cia402 "
+                                                "alone")
+            from drivers.cia402 import load_cia402
+            cia402 = load_cia402(path, entries["cia402"])
+            entries = {}
         bindings = []
         for domain, target in entries.items():
             key = f"{section}.{domain}"
@@ -128,7 +138,7 @@ def load_mapping(path: str | Path | None = None) -> DriverMapping:
     return DriverMapping(path=path, protocol=protocol, command=sections["command"],
                          constants=MappingProxyType(constants), drive=sections["drive"],
                          load=sections["load"], estop=sections["estop"],
-                         receipt=_receipt(path, protocol, sections["receipt"]))
+                         receipt=_receipt(path, protocol, sections["receipt"]), cia402=cia402)
 
 
 def _target(path, key, protocol: Protocol, target: Any) -> tuple[str, str]:

@@ -57,12 +57,17 @@ class TickOutput(NamedTuple):
     mode: Mode
 
 
-def host_drivers(settings: HostSettings) -> HostDrivers:
+def host_drivers(settings: HostSettings, mapping=None) -> HostDrivers:
     """The host's drivers with its reception rules: its link timeout, no feedback taken before
     its first command, the bench's plausibility rules. What re-classifies a run's frames must
-    build them so too."""
-    return HostDrivers(timeout_ticks=settings.supervisor.link_timeout_ticks, answers_only=True,
-                       plausibility=settings.plausibility)
+    build them so too. A mapping whose load is a CiA 402 node gets drivers.cia402's."""
+    if mapping is not None and mapping.cia402 is not None:
+        from drivers.cia402 import Cia402Drivers
+        return Cia402Drivers(mapping, mapping.cia402, settings.dt,
+                             settings.supervisor.link_timeout_ticks, answers_only=True,
+                             plausibility=settings.plausibility)
+    return HostDrivers(mapping, timeout_ticks=settings.supervisor.link_timeout_ticks,
+                       answers_only=True, plausibility=settings.plausibility)
 
 
 class HostTick:
@@ -191,6 +196,7 @@ class HostTick:
         receipt = drivers.receipt(k)       # which frames this tick drained, for bus recorders
         if receipt is not None:
             out.insert(1, receipt)
+        out += drivers.link_frames(k)      # another protocol's (CiA 402: RPDO, SYNC), last
 
         row = None
         if k % s.signals_every == 0:
@@ -311,7 +317,7 @@ class HostTick:
         out = [d.command(k, 0.0, 0.0, False, False, False)]
         if self.failed or self._mode == Mode.FAULT:
             out.append(d.estop("SHUTDOWN"))
-        return out
+        return out + d.link_frames(k)
 
     def _phases_not_planned(self, k: int, mask: int) -> None:
         """The drive reports phases open that the scenario does not open: an event, a failed run
@@ -325,6 +331,7 @@ class HostTick:
 
     def _on_mode(self, k: int, dec: Decision) -> None:
         """The supervisor changed mode (step() calls this only then)."""
+        self._k_now = k
         text = f"{self._mode.name} → {dec.mode.name}"
         if dec.reason and dec.mode in (Mode.STOPPING, Mode.SAFE, Mode.FAULT):
             if self._mode in (_RUN, Mode.ARMED):
@@ -341,7 +348,12 @@ class HostTick:
         """``reason``, and for a lost controller whether its frames stopped coming or kept
         coming and were dropped (a drive reporting speeds the shaft cannot reach is alive)."""
         d = self.drivers
+        load_text = getattr(d.load, "fault_text", None)     # a CiA 402 load says its own
+        if code == Reason.LOAD_FAULT and load_text is not None and load_text():
+            return load_text()
         for ctl, lost in ((d.drive, Reason.DRIVE_LOST), (d.load, Reason.LOAD_LOST)):
+            if code == lost and hasattr(ctl, "why_lost"):
+                return ctl.why_lost(self._k_now, reason)
             if code == lost and ctl.main is not None:
                 rejected = d.receiver.last_rejected.get(ctl.main)
                 if rejected is None or (ctl.main_tick is not None and rejected[1] <= ctl.main_tick):

@@ -1,0 +1,539 @@
+"""The DC load as a CiA 402 drive in cyclic synchronous torque mode: the host's end. Pure.
+
+The object dictionary, the PDO mappings and their encoding come from the node's EDS through the
+``canopen`` library (``drivers/dc_load.eds`` for the emulated load); nothing of canopen that
+runs a thread (its Network's notifier, SYNC producer, periodic PDOs) is used here. Per host
+tick k (:class:`Cia402Link`, called by :class:`Cia402Drivers` inside the host tick)::
+
+    link.receive(msg, k)        # TPDO1, EMCY, heartbeat of the node -> Verdict
+    link.transmit(k, tl, enable, quick_stop)  # RPDO1 (controlword, target torque), SYNC, heartbeat
+
+What replaces the bench protocol's tick echo (docs/design/cia402.md): a synchronous TPDO answers
+the SYNC before it, so a TPDO drained at tick k answers the SYNC sent at k-1; at most one TPDO is
+taken per SYNC sent and none before the first. The SYNC carries the CiA 301 counter (1..240) so
+the node, and a bus recording, can tell which tick each SYNC was.
+
+Bring-up (NMT, SDO configuration) is :mod:`drivers.cia402_bringup`, before the first tick.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import struct
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+import can
+
+from drivers.codec import EncodeError
+from drivers.receiver import Verdict
+
+# CiA 301 predefined connection set: function code base + node ID
+NMT_ID, EMCY_BASE, TPDO1_BASE, RPDO1_BASE = 0x000, 0x080, 0x180, 0x200
+SDO_TX_BASE, SDO_RX_BASE, HEARTBEAT_BASE = 0x580, 0x600, 0x700
+# 0x080, CiA 301's default SYNC, is the bench protocol's HOST_CMD: the node's 0x1005 is written
+# at bring-up to this instead (above ESTOP 0x010 in priority, below every other frame)
+SYNC_ID = 0x011
+SYNC_OVERFLOW = 240              # 0x1019: the SYNC counter runs 1..240
+HOST_NODE_ID = 0x7F              # the host's own heartbeat (NMT master): 0x77F
+HEARTBEAT_MS = 100               # 0x1017 of the node, and the host's own period
+CONSUMER_FACTOR = 2.5            # a heartbeat older than 2.5 periods is lost (0x1016)
+CST_MODE = 10                    # 0x6060 modes of operation: cyclic synchronous torque
+VELOCITY_UNIT_RPM = 0.01         # this node's unit of 0x606C (docs/design/cia402.md)
+RPM = 2 * math.pi / 60
+# NMT states as a heartbeat carries them (CiA 301)
+BOOT_UP, STOPPED, OPERATIONAL, PRE_OPERATIONAL = 0x00, 0x04, 0x05, 0x7F
+NMT_NAMES = {BOOT_UP: "boot-up", STOPPED: "stopped", OPERATIONAL: "operational",
+             PRE_OPERATIONAL: "pre-operational"}
+NMT_START, NMT_STOP, NMT_PRE_OPERATIONAL, NMT_RESET_COMM = 0x01, 0x02, 0x80, 0x82
+
+
+class State(enum.Enum):
+    """The CiA 402 drive states (IEC 61800-7-201, the power drive system state machine)."""
+    NOT_READY_TO_SWITCH_ON = "not ready to switch on"
+    SWITCH_ON_DISABLED = "switch on disabled"
+    READY_TO_SWITCH_ON = "ready to switch on"
+    SWITCHED_ON = "switched on"
+    OPERATION_ENABLED = "operation enabled"
+    QUICK_STOP_ACTIVE = "quick stop active"
+    FAULT_REACTION_ACTIVE = "fault reaction active"
+    FAULT = "fault"
+
+
+S = State
+# statusword (0x6041) bits 0-3, 5, 6 of each state: (mask, value), the standard's table
+STATUSWORD = {
+    S.NOT_READY_TO_SWITCH_ON: (0x4F, 0x00), S.SWITCH_ON_DISABLED: (0x4F, 0x40),
+    S.READY_TO_SWITCH_ON: (0x6F, 0x21), S.SWITCHED_ON: (0x6F, 0x23),
+    S.OPERATION_ENABLED: (0x6F, 0x27), S.QUICK_STOP_ACTIVE: (0x6F, 0x07),
+    S.FAULT_REACTION_ACTIVE: (0x4F, 0x0F), S.FAULT: (0x4F, 0x08),
+}
+# controlword (0x6040) commands, bits 0-3 and 7 (bit 7 rising: fault reset)
+SHUTDOWN, SWITCH_ON, ENABLE_OPERATION = 0x06, 0x07, 0x0F
+DISABLE_VOLTAGE, QUICK_STOP, DISABLE_OPERATION, FAULT_RESET = 0x00, 0x02, 0x07, 0x80
+# what the host supervisor reads, in the bench protocol's state names (drivers/bench.dbc)
+BENCH_STATE = {S.NOT_READY_TO_SWITCH_ON: "INIT", S.SWITCH_ON_DISABLED: "READY",
+               S.READY_TO_SWITCH_ON: "READY", S.SWITCHED_ON: "READY",
+               S.OPERATION_ENABLED: "RUNNING", S.QUICK_STOP_ACTIVE: "ESTOP",
+               S.FAULT_REACTION_ACTIVE: "FAULT", S.FAULT: "FAULT"}
+
+
+def state_of(statusword: int) -> State | None:
+    """The drive state a statusword reports (None: a bit pattern of no state)."""
+    for state, (mask, value) in STATUSWORD.items():
+        if statusword & mask == value:
+            return state
+    return None
+
+
+def statusword_of(state: State) -> int:
+    """The statusword a node in ``state`` reports (bit 9, remote: the controlword is obeyed;
+    bit 4, voltage enabled, in the states with power on)."""
+    voltage = 0x10 if state in (S.SWITCHED_ON, S.OPERATION_ENABLED, S.QUICK_STOP_ACTIVE) else 0
+    return STATUSWORD[state][1] | voltage | 0x200
+
+
+def command_of(controlword: int) -> str | None:
+    """The device control command of a controlword's bits 0-3 (bit 7 clear), as the standard's
+    command table names it; None: bit 7 set (fault reset) or no command."""
+    if controlword & 0x80:
+        return None
+    low = controlword & 0x0F
+    if not low & 0x02:
+        return "disable voltage"
+    if not low & 0x04:
+        return "quick stop"
+    if low & 0x07 == 0x06:
+        return "shutdown"
+    return "enable operation" if low & 0x08 else "switch on"
+
+
+def transition(state: State, controlword: int, previous: int, fault: bool = False) -> State:
+    """The node's state after one controlword (the drive's side of the state machine): the
+    transitions 1-16 of the standard. ``fault``: a fault is present (transition 13, and no
+    fault reset while it lasts)."""
+    if fault and state not in (S.FAULT_REACTION_ACTIVE, S.FAULT):
+        return S.FAULT_REACTION_ACTIVE                                   # 13
+    if state is S.FAULT_REACTION_ACTIVE:
+        return S.FAULT                                                   # 14
+    if state is S.FAULT:
+        rising = controlword & 0x80 and not previous & 0x80
+        return S.SWITCH_ON_DISABLED if rising and not fault else S.FAULT  # 15
+    if state is S.NOT_READY_TO_SWITCH_ON:
+        return S.SWITCH_ON_DISABLED                                      # 1
+    cmd = command_of(controlword)
+    if cmd is None:
+        return state
+    if state is S.SWITCH_ON_DISABLED:
+        return S.READY_TO_SWITCH_ON if cmd == "shutdown" else state      # 2
+    if state is S.READY_TO_SWITCH_ON:
+        return {"switch on": S.SWITCHED_ON, "enable operation": S.SWITCHED_ON,     # 3
+                "disable voltage": S.SWITCH_ON_DISABLED,                          # 7
+                "quick stop": S.SWITCH_ON_DISABLED}.get(cmd, state)               # 7
+    if state is S.SWITCHED_ON:
+        return {"enable operation": S.OPERATION_ENABLED,                 # 4
+                "shutdown": S.READY_TO_SWITCH_ON,                        # 6
+                "disable voltage": S.SWITCH_ON_DISABLED,                 # 10
+                "quick stop": S.SWITCH_ON_DISABLED}.get(cmd, state)      # 10
+    if state is S.OPERATION_ENABLED:
+        return {"switch on": S.SWITCHED_ON,                              # 5 (disable operation)
+                "shutdown": S.READY_TO_SWITCH_ON,                        # 8
+                "disable voltage": S.SWITCH_ON_DISABLED,                 # 9
+                "quick stop": S.QUICK_STOP_ACTIVE}.get(cmd, state)       # 11
+    # quick stop active
+    return {"disable voltage": S.SWITCH_ON_DISABLED,                     # 12
+            "enable operation": S.OPERATION_ENABLED}.get(cmd, state)     # 16
+
+
+def controlword_for(state: State | None, enable: bool, previous: int) -> int:
+    """The host's next controlword: one transition per SYNC towards operation enabled
+    (``enable``) or ready to switch on, and out of a fault by a fault reset only when the host
+    does not ask for torque (as the bench protocol leaves FAULT only through a disabled
+    command). ``state`` None: the node has not reported yet."""
+    if state is S.FAULT:
+        return DISABLE_VOLTAGE if enable or previous & FAULT_RESET else FAULT_RESET
+    if state in (S.FAULT_REACTION_ACTIVE, S.QUICK_STOP_ACTIVE):
+        return DISABLE_VOLTAGE
+    if state is S.READY_TO_SWITCH_ON:
+        return SWITCH_ON if enable else SHUTDOWN
+    if state is S.SWITCHED_ON:
+        return ENABLE_OPERATION if enable else SHUTDOWN
+    if state is S.OPERATION_ENABLED:
+        return ENABLE_OPERATION if enable else DISABLE_OPERATION
+    return SHUTDOWN
+
+
+# -- the node's description ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Cia402Config:
+    """A mapping's ``load: cia402: {eds: FILE, node: N}``: the node and what its EDS says."""
+    eds: Path
+    node: int
+    heartbeat_ms: int = HEARTBEAT_MS
+    rated_torque: float = field(default=0.0)    # N·m, 0x6076 (mN·m in the EDS)
+    max_torque: int = field(default=1000)       # per mille of rated, 0x6072
+
+    @property
+    def cob_ids(self) -> Mapping[str, int]:
+        n = self.node
+        return MappingProxyType({"EMCY": EMCY_BASE + n, "TPDO1": TPDO1_BASE + n,
+                                 "RPDO1": RPDO1_BASE + n, "SDO_TX": SDO_TX_BASE + n,
+                                 "SDO_RX": SDO_RX_BASE + n, "HEARTBEAT": HEARTBEAT_BASE + n,
+                                 "SYNC": SYNC_ID, "NMT": NMT_ID,
+                                 "HOST_HEARTBEAT": HEARTBEAT_BASE + HOST_NODE_ID})
+
+    def object_dictionary(self):
+        import canopen
+        return canopen.import_od(str(self.eds), self.node)
+
+    def heartbeat_ticks(self, dt: float) -> int:
+        return max(1, round(self.heartbeat_ms / 1000 / dt))
+
+    def consumer_ticks(self, dt: float) -> int:
+        return math.ceil(CONSUMER_FACTOR * self.heartbeat_ticks(dt))
+
+
+def load_cia402(mapping_path: Path, data) -> Cia402Config:
+    """``cia402: {eds, node, heartbeat_ms}`` of a mapping file; errors name file and key."""
+    from hil.errors import ConfigError
+    key = "load.cia402"
+    if not isinstance(data, Mapping):
+        raise ConfigError(mapping_path, key, "expected {eds: FILE, node: N}")
+    unknown = set(data) - {"eds", "node", "heartbeat_ms"}
+    if unknown:
+        raise ConfigError(mapping_path, f"{key}.{sorted(unknown)[0]}",
+                          "unknown key (expected eds, node, heartbeat_ms)")
+    node = data.get("node")
+    if not isinstance(node, int) or isinstance(node, bool) or not 1 <= node <= 127:
+        raise ConfigError(mapping_path, f"{key}.node", f"expected a node ID 1..127, got {node!r}")
+    hb = data.get("heartbeat_ms", HEARTBEAT_MS)
+    if not isinstance(hb, int) or isinstance(hb, bool) or not 1 <= hb <= 65535:
+        raise ConfigError(mapping_path, f"{key}.heartbeat_ms", f"expected 1..65535 ms, got {hb!r}")
+    if "eds" not in data:
+        raise ConfigError(mapping_path, f"{key}.eds", "missing")
+    eds = (Path(mapping_path).parent / str(data["eds"])).resolve()
+    if not eds.is_file():
+        raise ConfigError(mapping_path, f"{key}.eds", f"no such file: {eds}")
+    cfg = Cia402Config(eds=eds, node=node, heartbeat_ms=hb)
+    try:
+        od = cfg.object_dictionary()
+        rated = od[0x6076].default / 1000.0
+        max_torque = od[0x6072].default
+        for index in (0x1400, 0x1600, 0x1800, 0x1A00, 0x6040, 0x6041, 0x606C, 0x6071, 0x6077):
+            od[index]
+    except ImportError:
+        raise ConfigError(mapping_path, key, "needs the canopen package "
+                                              "(pip install 'enps-hil[canopen]')") from None
+    except (KeyError, ValueError, TypeError, AttributeError) as exc:
+        raise ConfigError(eds, None, f"not a CiA 402 CST node's EDS: {exc}") from None
+    return replace(cfg, rated_torque=rated, max_torque=int(max_torque))
+
+
+class PdoCodec:
+    """RPDO1 and TPDO1 as the EDS maps them, encoded and decoded by canopen's PDO maps (on a
+    network that is never connected: nothing is sent or received through it)."""
+
+    def __init__(self, config: Cia402Config):
+        import canopen
+        self.network = canopen.Network()
+        self.remote = canopen.RemoteNode(config.node, config.object_dictionary())
+        self.network.add_node(self.remote)
+        self.remote.tpdo.read(from_od=True)
+        self.remote.rpdo.read(from_od=True)
+        self.tpdo, self.rpdo = self.remote.tpdo[1], self.remote.rpdo[1]
+        self.tpdo_dlc = len(self.tpdo.data)
+        self._tpdo_vars = {v.index: v for v in self.tpdo.map}
+        self._rpdo_vars = {v.index: v for v in self.rpdo.map}
+
+    def rpdo_payload(self, controlword: int, target_torque: int) -> bytes:
+        self._rpdo_vars[0x6040].raw = controlword
+        self._rpdo_vars[0x6071].raw = target_torque
+        return bytes(self.rpdo.data)
+
+    def tpdo_values(self, data: bytes) -> tuple[int, int, int]:
+        """(statusword, velocity actual, torque actual) of a TPDO1 payload."""
+        self.tpdo.data = bytearray(data)
+        v = self._tpdo_vars
+        return v[0x6041].raw, v[0x606C].raw, v[0x6077].raw
+
+    def tpdo_payload(self, statusword: int, velocity: int, torque: int) -> bytes:
+        v = self._tpdo_vars
+        v[0x6041].raw, v[0x606C].raw, v[0x6077].raw = statusword, velocity, torque
+        return bytes(self.tpdo.data)
+
+    def rpdo_values(self, data: bytes) -> tuple[int, int]:
+        self.rpdo.data = bytearray(data)
+        return self._rpdo_vars[0x6040].raw, self._rpdo_vars[0x6071].raw
+
+
+def _message(can_id: int, data: bytes) -> can.Message:
+    return can.Message(arbitration_id=can_id, data=data, is_extended_id=False, dlc=len(data),
+                       check=False)
+
+
+class Cia402Link:
+    """What the host knows of the CiA 402 load, with the interface of the bench protocol's
+    controller record (``si``, ``age``, ``answered_tick``, ``main``, ``main_tick``), so the host
+    tick reads it alike. ``receiver`` (the bench link's) gets the counts of every class."""
+
+    def __init__(self, config: Cia402Config, dt: float, receiver, timeout_ticks: int,
+                 torque_bound: float = math.inf, speed_step: float = math.inf):
+        self.config = config
+        self.codec = PdoCodec(config)
+        ids = config.cob_ids
+        self.ids = {ids["TPDO1"]: "TPDO1", ids["EMCY"]: "EMCY", ids["HEARTBEAT"]: "HEARTBEAT",
+                    ids["SDO_TX"]: "SDO_TX"}
+        self.frames = ("TPDO1", "EMCY", "HEARTBEAT")
+        self.main = "TPDO1"
+        self.receiver = receiver
+        self.timeout = {"TPDO1": timeout_ticks}
+        self.hb_period = config.heartbeat_ticks(dt)
+        self.hb_timeout = config.consumer_ticks(dt)
+        self.torque_unit = config.rated_torque / 1000.0     # N·m per unit of 0x6071/0x6077
+        self.torque_bound = torque_bound + self.torque_unit / 2
+        self.speed_step = speed_step
+        self.si: dict = {}
+        self.ticks: dict[str, int] = {}
+        self.main_tick: int | None = None
+        self.answered_tick: int | None = None
+        self.state: State | None = None
+        self.nmt: int | None = None
+        self.emcy: int = 0                   # the error code of an active EMCY (0: none)
+        self.emcy_text = ""
+        self._sync_tick: int | None = None   # the last SYNC sent
+        self._unanswered = 0                 # SYNCs sent that no good TPDO has answered yet
+        self._speed_tick: int | None = None
+        self.controlword = 0
+        self._rpdo_id, self._hb_id = ids["RPDO1"], ids["HOST_HEARTBEAT"]
+
+    # -- receive -----------------------------------------------------------------------------
+    def owns(self, msg) -> bool:
+        return not (msg.is_error_frame or msg.is_remote_frame or msg.is_fd or msg.is_extended_id) \
+            and msg.arbitration_id in self.ids
+
+    def receive(self, msg, tick: int) -> Verdict:
+        name = self.ids[msg.arbitration_id]
+        data = bytes(msg.data)
+        verdict = getattr(self, "_" + name.lower())(data, tick)
+        counts = self.receiver.counts
+        counts[verdict] += 1
+        self.receiver.frame_counts.setdefault(name, type(counts)())[verdict] += 1
+        if verdict is Verdict.GOOD:
+            self.ticks[name] = tick
+        else:
+            self.receiver.last_rejected[name] = (verdict, tick)
+        return verdict
+
+    def _tpdo1(self, data: bytes, tick: int) -> Verdict:
+        if len(data) != self.codec.tpdo_dlc:
+            return Verdict.WRONG_DLC
+        status, velocity, torque = self.codec.tpdo_values(data)
+        state = state_of(status)
+        if state is None:
+            return Verdict.OUT_OF_RANGE
+        if not self._unanswered:              # no SYNC it can answer: not from the node
+            return Verdict.IMPLAUSIBLE_ECHO
+        speed = velocity * VELOCITY_UNIT_RPM * RPM
+        torque_nm = torque * self.torque_unit
+        if abs(torque_nm) > self.torque_bound:
+            return Verdict.IMPLAUSIBLE_VALUE
+        last = self.si.get("speed")
+        if last is not None:
+            n = self._sync_tick - self._speed_tick
+            if abs(speed - last) > self.speed_step * (n + 1) + VELOCITY_UNIT_RPM * RPM:
+                return Verdict.IMPLAUSIBLE_VALUE
+        self._unanswered = 0
+        self._speed_tick = self._sync_tick
+        self.state = state
+        self.main_tick = tick
+        self.answered_tick = self._sync_tick
+        self.si.update(speed=speed, torque=torque_nm, statusword=status)
+        self._health()
+        return Verdict.GOOD
+
+    def _emcy(self, data: bytes, tick: int) -> Verdict:
+        if len(data) != 8:
+            return Verdict.WRONG_DLC
+        code, register = struct.unpack_from("<HB", data)
+        self.emcy = code
+        self.emcy_text = f"EMCY 0x{code:04X} (error register 0x{register:02X}) at tick {tick}" \
+            if code else ""
+        self._health()
+        return Verdict.GOOD
+
+    def _heartbeat(self, data: bytes, tick: int) -> Verdict:
+        if len(data) != 1:
+            return Verdict.WRONG_DLC
+        if data[0] & 0x7F not in NMT_NAMES:
+            return Verdict.OUT_OF_RANGE
+        self.nmt = data[0] & 0x7F
+        self._health()
+        return Verdict.GOOD
+
+    def _sdo_tx(self, data: bytes, tick: int) -> Verdict:
+        return Verdict.NOT_CONSUMED          # the host asks nothing by SDO during a run
+
+    def _health(self) -> None:
+        """The state the supervisor reads: the statusword's, FAULT while an EMCY is active or
+        the node has left operational."""
+        state = BENCH_STATE[self.state] if self.state is not None else None
+        if self.emcy or (self.nmt is not None and self.nmt != OPERATIONAL):
+            state = "FAULT"
+        if state is not None:
+            self.si["state"] = state
+
+    # -- freshness ---------------------------------------------------------------------------
+    def age(self, tick: int) -> int | None:
+        """Ticks since the last good TPDO1, or since the last heartbeat when that is older
+        than the consumer time (a node whose heartbeat stopped is lost)."""
+        if self.main_tick is None:
+            return None
+        hb = self.ticks.get("HEARTBEAT")
+        hb_age = tick - (hb if hb is not None else self.hb_start)
+        if hb_age > self.hb_timeout:
+            return hb_age
+        return tick - self.main_tick
+
+    hb_start = 0
+
+    def why_lost(self, tick: int, reason: str) -> str:
+        hb = self.ticks.get("HEARTBEAT")
+        hb_age = tick - (hb if hb is not None else self.hb_start)
+        if hb_age > self.hb_timeout:
+            return (f"load controller lost: no heartbeat from CANopen node {self.config.node} "
+                    f"for {hb_age} ticks (consumer time {self.hb_timeout} ticks)")
+        rejected = self.receiver.last_rejected.get("TPDO1")
+        text = f"load controller lost: no good TPDO1 for {tick - self.main_tick} ticks" \
+            if self.main_tick is not None else reason
+        if rejected is None or (self.main_tick is not None and rejected[1] <= self.main_tick):
+            return f"{text}, none arrived since"
+        return f"{text}, frames arrived but were dropped (the last at tick {rejected[1]}: " \
+               f"{rejected[0].value})"
+
+    def fault_text(self) -> str:
+        if self.emcy:
+            return f"load controller reports a fault: {self.emcy_text}"
+        if self.nmt is not None and self.nmt != OPERATIONAL:
+            return f"load controller reports a fault: CANopen node {self.config.node} is " \
+                   f"{NMT_NAMES[self.nmt]}"
+        return f"load controller reports a fault: CiA 402 state {self.state.value}" \
+            if self.state is not None else ""
+
+    def snapshot(self, cls, tick: int):
+        from drivers.host import Link
+        age = self.age(tick)
+        ages = {f: (tick - self.ticks[f]) if f in self.ticks else None for f in self.frames}
+        link = Link.NEVER_SEEN if age is None else \
+            Link.LOST if age > self.timeout["TPDO1"] else Link.OK
+        keep = {k: v for k, v in self.si.items() if k in ("torque", "state")}
+        return cls(link=link, age=age, ages=MappingProxyType(ages),
+                   answered_tick=self.answered_tick, **keep)
+
+    # -- transmit ----------------------------------------------------------------------------
+    def target_torque(self, tl: float) -> int:
+        """0x6071 for ``tl`` N·m, per mille of the rated torque.
+
+        :raises EncodeError: NaN, or beyond 0x6072 (never sent)
+        """
+        if not math.isfinite(tl):
+            raise EncodeError(f"RPDO1 target torque (0x6071): not finite ({tl})")
+        raw = round(tl / self.torque_unit)
+        if abs(raw) > self.config.max_torque:
+            raise EncodeError(f"RPDO1 target torque (0x6071): {tl:.3f} N·m beyond the node's max "
+                              f"torque 0x6072 = {self.config.max_torque} ‰ of "
+                              f"{self.config.rated_torque:g} N·m")
+        return raw
+
+    def transmit(self, tick: int, tl: float, enable: bool, quick_stop: bool) -> list[can.Message]:
+        """This tick's RPDO1 (its controlword, the target torque), SYNC with its counter and, every
+        heartbeat period, the host's heartbeat."""
+        cw = QUICK_STOP if quick_stop else controlword_for(self.state, enable, self.controlword)
+        torque = self.target_torque(tl) if cw == ENABLE_OPERATION else 0
+        self.controlword = cw
+        out = [_message(self._rpdo_id, self.codec.rpdo_payload(cw, torque)),
+               _message(SYNC_ID, bytes((tick % SYNC_OVERFLOW + 1,)))]
+        self._sync_tick = tick
+        self._unanswered = 1
+        if tick % self.hb_period == 0:
+            out.append(_message(self._hb_id, bytes((OPERATIONAL,))))
+        return out
+
+
+class Cia402Drivers:
+    """The host's drivers with the DC load on CiA 402: the drive stays on the bench protocol
+    (:class:`drivers.host.HostDrivers` with the mapping's drive section), the load is a
+    :class:`Cia402Link`. The host tick calls it as it calls ``HostDrivers``; ``link_frames``
+    gives the CANopen frames after the bench protocol's. Every frame received counts for the
+    host receipt, whatever its protocol."""
+
+    def __init__(self, mapping, config: Cia402Config, dt: float, timeout_ticks: int,
+                 answers_only: bool = True, plausibility: tuple = ()):
+        from drivers.host import HostDrivers
+        from drivers.plausibility import Bound, Proportional, Step
+        drive_rules = tuple(r for r in plausibility if r.value.startswith("drive."))
+        self.bench = HostDrivers(replace(mapping, load=()), timeout_ticks=timeout_ticks,
+                                 answers_only=answers_only, plausibility=drive_rules)
+        # the load's torque is bounded as the bench's LOAD_FB is (kΦ × the current bound),
+        # its velocity steps as the shaft's (the same shaft)
+        bound = next((r.limit for r in plausibility if isinstance(r, Bound)
+                      and r.value == "load.i_a"), None)
+        gain = next((r for r in plausibility if isinstance(r, Proportional)
+                     and r.value == "load.torque"), None)
+        step = next((r.per_tick for r in plausibility if isinstance(r, Step)
+                     and r.value == "drive.speed"), math.inf)
+        torque_bound = abs(gain.gain) * bound + gain.tol if bound and gain else math.inf
+        self.link = Cia402Link(config, dt, self.bench.receiver, timeout_ticks,
+                               torque_bound=torque_bound, speed_step=step)
+        self.config = config
+        self.mapping, self.codec, self.receiver = mapping, self.bench.codec, self.bench.receiver
+        self.drive, self.load = self.bench.drive, self.link
+        self._tl, self._enable, self._quick_stop = 0.0, False, False
+
+    @property
+    def receive_ids(self) -> list[int]:
+        """The IDs the host receives: the drive's feedback and the node's CANopen frames."""
+        return [self.codec[f].frame_id for f in self.drive.frames] + list(self.link.ids)
+
+    def receive(self, msg, tick: int) -> Verdict:
+        if self.link.owns(msg):
+            self.bench.drained += 1
+            self.bench.last_drained = msg
+            return self.link.receive(msg, tick)
+        return self.bench.receive(msg, tick)
+
+    def command(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
+                load_enable: bool, ftc_enable: bool) -> can.Message:
+        """HOST_CMD for the drive (its load fields zero: the load is not on it); ``tl`` and
+        ``load_enable`` go out in this tick's RPDO1 (:meth:`link_frames`).
+
+        :raises EncodeError: a value neither protocol can carry (nothing is sent)
+        """
+        if load_enable:
+            self.link.target_torque(tl)
+        msg = self.bench.command(tick, speed_ref, 0.0, drive_enable, False, ftc_enable)
+        self._tl, self._enable = tl, load_enable
+        return msg
+
+    def estop(self, reason: str | int = "UNSPECIFIED") -> can.Message:
+        """ESTOP for the drive; the load gets a quick stop in this tick's RPDO1."""
+        self._quick_stop = True
+        return self.bench.estop(reason)
+
+    def receipt(self, tick: int):
+        return self.bench.receipt(tick)
+
+    def note_sent(self, tick: int) -> None:
+        self.bench.note_sent(tick)
+
+    def link_frames(self, tick: int) -> list[can.Message]:
+        quick, self._quick_stop = self._quick_stop, False
+        return self.link.transmit(tick, self._tl, self._enable, quick)
+
+    def feedback(self, tick: int):
+        from drivers.host import Feedback, LoadFeedback
+        fb = self.bench.feedback(tick)
+        return Feedback(drive=fb.drive, load=self.link.snapshot(LoadFeedback, tick),
+                        counts=fb.counts)
