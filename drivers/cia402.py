@@ -439,10 +439,10 @@ class Cia402Link:
         :raises EncodeError: NaN, or beyond 0x6072 (never sent)
         """
         if not math.isfinite(tl):
-            raise EncodeError(f"RPDO1 target torque (0x6071): not finite ({tl})")
+            raise EncodeError(self._rpdo_id, f"RPDO1 target torque (0x6071): not finite ({tl})")
         raw = round(tl / self.torque_unit)
         if abs(raw) > self.config.max_torque:
-            raise EncodeError(f"RPDO1 target torque (0x6071): {tl:.3f} N·m beyond the node's max "
+            raise EncodeError(self._rpdo_id, f"RPDO1 target torque (0x6071): {tl:.3f} N·m beyond the node's max "
                               f"torque 0x6072 = {self.config.max_torque} ‰ of "
                               f"{self.config.rated_torque:g} N·m")
         return raw

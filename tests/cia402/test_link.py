@@ -1,0 +1,165 @@
+"""The host's CiA 402 link frame by frame, the COB-ID choice, the EDS against the bench
+profile, and the bring-up over a python-can ``virtual`` bus with the emulator's node answering."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import can
+import pytest
+
+from drivers.cia402 import Cia402Link, State, statusword_of
+from drivers.cia402_bringup import BringupError, bring_up
+from drivers.codec import EncodeError
+from drivers.dbc import load_protocol
+from drivers.receiver import Receiver, Verdict
+from drivers.codec import Codec
+from hil.bench.cia402_node import Cia402Emulator
+from hil.bench.process import serve
+from hil.bench.profile import load_bench
+from hil.profiles import resolve
+
+DT = 1e-3
+# CiA 301 predefined connection set, function codes (typed from the standard)
+SYNC_DEFAULT, EMCY, TPDO1, RPDO1, SDO_TX, SDO_RX, HEARTBEAT = 0x080, 0x080, 0x180, 0x200, 0x580, 0x600, 0x700
+
+
+def cob_ids(node: int, sync: int) -> set[int]:
+    return {sync, EMCY + node, TPDO1 + node, RPDO1 + node, SDO_TX + node, SDO_RX + node,
+            HEARTBEAT + node}
+
+
+def test_cob_ids_collide_with_no_bench_frame(mapping):
+    bench_ids = {f.frame_id for f in load_protocol().frames}
+    cfg = mapping.cia402
+    assert set(cfg.cob_ids.values()) == cob_ids(cfg.node, 0x011) | {0x000, HEARTBEAT + 0x7F}
+    assert not set(cfg.cob_ids.values()) & bench_ids
+    # the defaults would: node 1 with SYNC at 0x080 hits HOST_CMD, HOST_RECEIPT and DRIVE_FB2
+    assert cob_ids(1, SYNC_DEFAULT) & bench_ids == {0x080, 0x081, 0x181}
+
+
+def test_eds_rated_torque_is_the_dc_machine_of_the_bench_profile(mapping):
+    dc = load_bench(resolve("bench", "")).dc_machine
+    assert mapping.cia402.rated_torque == pytest.approx(dc.kphi * dc.i_max, abs=1e-3)
+
+
+def link(mapping, **kw) -> Cia402Link:
+    receiver = Receiver(Codec(), ())
+    return Cia402Link(mapping.cia402, DT, receiver, timeout_ticks=3, **kw)
+
+
+def tpdo(mapping, state=State.OPERATION_ENABLED, rpm=0.0, torque_nm=0.0) -> can.Message:
+    """A TPDO1 as the node encodes it: 0x606C in 0.01 rpm, 0x6077 in ‰ of 4.58 N·m."""
+    from drivers.cia402 import PdoCodec
+    data = PdoCodec(mapping.cia402).tpdo_payload(statusword_of(state), round(rpm * 100),
+                                                 round(torque_nm / 4.58e-3))
+    return can.Message(arbitration_id=0x182, data=data, is_extended_id=False)
+
+
+def test_a_tpdo_answers_one_sync(mapping):
+    ln = link(mapping)
+    assert ln.receive(tpdo(mapping), 0) is Verdict.IMPLAUSIBLE_ECHO    # before any SYNC
+    ln.transmit(0, 0.0, False, False)
+    assert ln.receive(tpdo(mapping, rpm=100.0, torque_nm=1.0), 1) is Verdict.GOOD
+    assert ln.si["speed"] == pytest.approx(100 * 2 * math.pi / 60)
+    assert ln.si["torque"] == pytest.approx(round(1.0 / 4.58e-3) * 4.58e-3)
+    assert ln.si["state"] == "RUNNING"
+    assert ln.answered_tick == 0
+    assert ln.receive(tpdo(mapping), 1) is Verdict.IMPLAUSIBLE_ECHO    # a second for one SYNC
+
+
+def test_tpdo_rejections(mapping):
+    ln = link(mapping, torque_bound=5.0, speed_step=0.1)
+    ln.transmit(0, 0.0, False, False)
+    short = tpdo(mapping)
+    short.data, short.dlc = short.data[:6], 6
+    assert ln.receive(short, 1) is Verdict.WRONG_DLC
+    assert ln.receive(tpdo(mapping, torque_nm=6.0), 1) is Verdict.IMPLAUSIBLE_VALUE
+    assert ln.receive(tpdo(mapping, rpm=10.0), 1) is Verdict.GOOD
+    ln.transmit(1, 0.0, False, False)
+    # 0.1 rad/s per tick, two ticks' worth allowed: 10 rpm + 3 rad/s is beyond it
+    assert ln.receive(tpdo(mapping, rpm=10.0 + 3 * 60 / (2 * math.pi)), 2) is Verdict.IMPLAUSIBLE_VALUE
+    bad = tpdo(mapping)
+    bad.data = bytes([0x0F & 0x0C, 0]) + bytes(bad.data[2:])      # statusword 0x000C: no state
+    assert ln.receive(bad, 2) is Verdict.OUT_OF_RANGE
+    assert ln.receive(can.Message(arbitration_id=0x702, data=b"\x33", is_extended_id=False), 2) \
+        is Verdict.OUT_OF_RANGE
+
+
+def test_emcy_faults_until_its_error_reset(mapping):
+    ln = link(mapping)
+    ln.transmit(0, 0.0, False, False)
+    ln.receive(tpdo(mapping), 1)
+    emcy = can.Message(arbitration_id=0x082, data=bytes([0x10, 0x23, 0x01, 0, 0, 0, 0, 0]),
+                       is_extended_id=False)
+    assert ln.receive(emcy, 1) is Verdict.GOOD
+    assert ln.si["state"] == "FAULT" and "EMCY 0x2310" in ln.fault_text()
+    ln.receive(can.Message(arbitration_id=0x082, data=bytes(8), is_extended_id=False), 2)
+    assert ln.si["state"] == "RUNNING"
+
+
+def test_target_torque_in_per_mille_of_rated_and_refused_beyond_max(mapping):
+    ln = link(mapping)
+    assert ln.target_torque(1.0) == round(1000 / 4580 * 1000)
+    with pytest.raises(EncodeError, match="0x6072"):
+        ln.target_torque(4.6)
+    with pytest.raises(EncodeError, match="not finite"):
+        ln.target_torque(math.nan)
+
+
+def test_the_host_frames_of_a_tick(mapping):
+    ln = link(mapping)
+    frames = ln.transmit(100, 0.0, False, False)
+    # RPDO1 (controlword shutdown 0x0006, torque 0), SYNC counter 100 % 240 + 1, host heartbeat
+    assert [(m.arbitration_id, bytes(m.data)) for m in frames] == [
+        (0x202, bytes([0x06, 0, 0, 0])), (0x011, bytes([101])), (0x77F, bytes([0x05]))]
+    assert ln.transmit(101, 0.0, False, True)[0].data[0] == 0x02        # quick stop
+
+
+@pytest.fixture
+def virtual_pair(mapping):
+    """The emulator serving its node on a virtual bus in a thread; the host's end of it."""
+    channel = f"cia402-{id(mapping)}"
+    node_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    host_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    bench = load_bench(resolve("bench", ""))
+    emu = Cia402Emulator(bench, DT, mapping.cia402)
+    stop = threading.Event()
+    t = threading.Thread(target=serve, args=(emu, node_bus, DT),
+                         kwargs={"stop_event": stop, "watchdog_ticks": None}, daemon=True)
+    t.start()
+    yield emu, host_bus
+    stop.set()
+    t.join(5)
+    node_bus.shutdown()
+    host_bus.shutdown()
+
+
+def test_bring_up_over_a_bus(mapping, virtual_pair):
+    import canopen
+    emu, bus = virtual_pair
+    net = canopen.Network(bus)
+    net.connect()
+    try:
+        record = bring_up(net, mapping.cia402, DT, wait_heartbeat_s=2.0)
+    finally:
+        net.notifier.stop()
+    node = emu.cia402
+    assert node.read(0x1005) == 0x011 and node.read(0x6060) == 10      # docs: SYNC 0x011, CST
+    assert node.read(0x1006) == 1000 and node.read(0x1019) == 240
+    assert node.operational and record["heartbeat"] == "OPERATIONAL"
+    assert record["sdo_reads"]["0x6076"] == 4580
+
+
+def test_bring_up_of_a_node_that_is_not_there(mapping, virtual_pair):
+    import canopen
+    from dataclasses import replace
+    _, bus = virtual_pair
+    net = canopen.Network(bus)
+    net.connect()
+    try:
+        with pytest.raises(BringupError, match=r"CANopen node 5 .*0x1000.*No SDO response"):
+            bring_up(net, replace(mapping.cia402, node=5), DT)
+    finally:
+        net.notifier.stop()
