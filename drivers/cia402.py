@@ -233,8 +233,11 @@ def load_cia402(mapping_path: Path, data) -> Cia402Config:
 
 
 class PdoCodec:
-    """RPDO1 and TPDO1 as the EDS maps them, encoded and decoded by canopen's PDO maps (on a
-    network that is never connected: nothing is sent or received through it)."""
+    """RPDO1 and TPDO1 as the EDS maps them. canopen reads the maps (on a network that is never
+    connected: nothing is sent or received through it); each map is compiled once into one
+    ``struct`` layout from canopen's offsets and data types, since canopen's per-variable access
+    costs tens of µs, too much for the tick. ``*_canopen`` encode and decode by canopen itself:
+    the reference the compiled layouts are tested against (tests/cia402/test_link.py)."""
 
     def __init__(self, config: Cia402Config):
         import canopen
@@ -244,29 +247,67 @@ class PdoCodec:
         self.remote.tpdo.read(from_od=True)
         self.remote.rpdo.read(from_od=True)
         self.tpdo, self.rpdo = self.remote.tpdo[1], self.remote.rpdo[1]
-        self.tpdo_dlc = len(self.tpdo.data)
-        self._tpdo_vars = {v.index: v for v in self.tpdo.map}
-        self._rpdo_vars = {v.index: v for v in self.rpdo.map}
+        self.tpdo_dlc, self.rpdo_dlc = len(self.tpdo.data), len(self.rpdo.data)
+        self._tpdo, self._tpdo_order = _layout(self.tpdo, (0x6041, 0x606C, 0x6077))
+        self._rpdo, self._rpdo_order = _layout(self.rpdo, (0x6040, 0x6071))
 
     def rpdo_payload(self, controlword: int, target_torque: int) -> bytes:
-        self._rpdo_vars[0x6040].raw = controlword
-        self._rpdo_vars[0x6071].raw = target_torque
-        return bytes(self.rpdo.data)
+        return self._rpdo.pack(*_ordered(self._rpdo_order, (controlword, target_torque)))
+
+    def rpdo_values(self, data: bytes) -> tuple[int, int]:
+        return _ordered(self._rpdo_order, self._rpdo.unpack(data), back=True)
+
+    def tpdo_payload(self, statusword: int, velocity: int, torque: int) -> bytes:
+        return self._tpdo.pack(*_ordered(self._tpdo_order, (statusword, velocity, torque)))
 
     def tpdo_values(self, data: bytes) -> tuple[int, int, int]:
         """(statusword, velocity actual, torque actual) of a TPDO1 payload."""
-        self.tpdo.data = bytearray(data)
-        v = self._tpdo_vars
-        return v[0x6041].raw, v[0x606C].raw, v[0x6077].raw
+        return _ordered(self._tpdo_order, self._tpdo.unpack(data), back=True)
 
-    def tpdo_payload(self, statusword: int, velocity: int, torque: int) -> bytes:
-        v = self._tpdo_vars
+    # -- the reference: canopen's own PDO variables ------------------------------------------
+    def tpdo_payload_canopen(self, statusword: int, velocity: int, torque: int) -> bytes:
+        v = {var.index: var for var in self.tpdo.map}
         v[0x6041].raw, v[0x606C].raw, v[0x6077].raw = statusword, velocity, torque
         return bytes(self.tpdo.data)
 
-    def rpdo_values(self, data: bytes) -> tuple[int, int]:
-        self.rpdo.data = bytearray(data)
-        return self._rpdo_vars[0x6040].raw, self._rpdo_vars[0x6071].raw
+    def tpdo_values_canopen(self, data: bytes) -> tuple[int, int, int]:
+        self.tpdo.data = bytearray(data)
+        v = {var.index: var for var in self.tpdo.map}
+        return v[0x6041].raw, v[0x606C].raw, v[0x6077].raw
+
+    def rpdo_payload_canopen(self, controlword: int, target_torque: int) -> bytes:
+        v = {var.index: var for var in self.rpdo.map}
+        v[0x6040].raw, v[0x6071].raw = controlword, target_torque
+        return bytes(self.rpdo.data)
+
+
+def _layout(pdo, objects: tuple[int, ...]):
+    """One little-endian struct for a PDO map of whole-byte variables, and where each of
+    ``objects`` sits in it; a map it cannot compile is refused (the EDS's, named)."""
+    import struct as _struct
+    fields, order, at = [], [], 0
+    for var in pdo.map:
+        if var.offset != at or var.length % 8:
+            raise ValueError(f"{pdo.name}: 0x{var.index:04X} is not byte-aligned")
+        fmt = var.od.STRUCT_TYPES[var.od.data_type].format.lstrip("<")
+        fields.append(fmt)
+        order.append(var.index)
+        at += var.length
+    missing = [f"0x{i:04X}" for i in objects if i not in order]
+    if missing or len(order) != len(objects):
+        raise ValueError(f"{pdo.name} maps {', '.join(f'0x{i:04X}' for i in order)}, expected "
+                         f"{', '.join(f'0x{i:04X}' for i in objects)}")
+    return _struct.Struct("<" + "".join(fields)), tuple(order.index(i) for i in objects)
+
+
+def _ordered(order: tuple[int, ...], values, back: bool = False) -> tuple:
+    """``values`` from the caller's order into the map's (``back``: the map's into the caller's)."""
+    if back:
+        return tuple(values[i] for i in order)
+    out = [0] * len(order)
+    for value, i in zip(values, order):
+        out[i] = value
+    return tuple(out)
 
 
 def _message(can_id: int, data: bytes) -> can.Message:

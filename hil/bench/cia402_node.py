@@ -156,7 +156,7 @@ class Cia402Node:
         elif cid == self.ids["SDO_RX"] and self.nmt in (PRE_OPERATIONAL, OPERATIONAL):
             self.local.sdo.on_request(cid, data, 0.0)
             self._settings()
-        elif cid == self.ids["RPDO1"] and self.operational and len(data) == len(self.pdo.rpdo.data):
+        elif cid == self.ids["RPDO1"] and self.operational and len(data) == self.pdo.rpdo_dlc:
             self.controlword, self.target = self.pdo.rpdo_values(data)
         elif cid == self.ids["HOST_HEARTBEAT"] and len(data) == 1:
             self.host_heartbeat = tick

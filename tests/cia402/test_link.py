@@ -163,3 +163,18 @@ def test_bring_up_of_a_node_that_is_not_there(mapping, virtual_pair):
             bring_up(net, replace(mapping.cia402, node=5), DT)
     finally:
         net.notifier.stop()
+
+
+from hypothesis import given, settings, strategies as st   # noqa: E402
+
+
+@settings(max_examples=200, deadline=None)
+@given(status=st.integers(0, 0xFFFF), velocity=st.integers(-2**31, 2**31 - 1),
+       torque=st.integers(-2**15, 2**15 - 1), cw=st.integers(0, 0xFFFF))
+def test_compiled_pdo_layouts_are_canopens(mapping, status, velocity, torque, cw):
+    from drivers.cia402 import PdoCodec
+    codec = PdoCodec(mapping.cia402)
+    data = codec.tpdo_payload(status, velocity, torque)
+    assert data == codec.tpdo_payload_canopen(status, velocity, torque)
+    assert codec.tpdo_values(data) == codec.tpdo_values_canopen(data) == (status, velocity, torque)
+    assert codec.rpdo_payload(cw, torque) == codec.rpdo_payload_canopen(cw, torque)
