@@ -77,3 +77,23 @@ def test_tpdos_that_stop_lose_the_load_after_the_link_timeout(lockstep):
     assert "no good TPDO1 for 4 ticks, none arrived since" in host.reason
     stop = next(k for k, t in host.events if "→ STOPPING" in t)
     assert stop == Mute.at + LINK_TIMEOUT + 1   # the last TPDO answered SYNC at-1, drained at at
+
+
+def test_a_fault_whose_cause_passed_is_reset_by_the_host(lockstep):
+    """Once the host asks no torque (STOPPING), it resets the fault (transition 15); the node
+    sends the EMCY error reset (code 0) and the host's view of the load is healthy again."""
+    class Passing(AtTick):
+        def release(self, tick):
+            out = super().release(tick)
+            if tick == self.at:
+                out += self.cia402.fault(0x2310, tick)
+            elif tick == self.at + 10:
+                self.cia402.clear_cause()
+            return out
+    host, emu = lockstep(Passing)
+    run_sil(host, emu, 10_000)
+    assert host.mode is Mode.SAFE and host.failed and "EMCY 0x2310" in host.reason
+    node_log = [t for _, t in emu.cia402.log]
+    assert "CiA 402: fault -> switch on disabled" in node_log
+    assert emu.cia402.state.value == "ready to switch on" and emu.cia402.fault_code == 0
+    assert host.drivers.load.emcy == 0 and host.drivers.load.si["state"] == "READY"
