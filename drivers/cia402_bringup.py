@@ -141,3 +141,26 @@ def bring_up(network, config: Cia402Config, dt: float, wait_heartbeat_s: float |
                                "start") from None
         record["heartbeat"] = state
     return record
+
+
+def bring_up_on_bus(bus, config: Cia402Config, dt: float, heartbeat_s: float = 2.0) -> dict:
+    """:func:`bring_up` over the host's open bus: canopen's notifier reads it only until the
+    node's heartbeat says it started, then stops (the bus stays open for the run)."""
+    import canopen
+    network = canopen.Network(bus)
+    network.connect()
+    try:
+        record = bring_up(network, config, dt, wait_heartbeat_s=heartbeat_s)
+    finally:
+        network.notifier.stop()
+        network.bus = None           # the host's: not canopen's to shut down
+    record["canopen"] = canopen.__version__
+    return record
+
+
+def bring_up_in_process(emulator, config: Cia402Config, dt: float) -> dict:
+    """:func:`bring_up` of an emulator's node in this thread (``hil sil``)."""
+    import canopen
+    record = bring_up(Loopback(lambda msg: emulator.handle(msg, 0)), config, dt)
+    record["canopen"] = canopen.__version__
+    return record

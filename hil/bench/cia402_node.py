@@ -237,10 +237,12 @@ class Cia402Emulator(Emulator):
         super().__init__(params, dt, accept_bench_ctrl, protocol_version)
         self.cia402 = Cia402Node(config, dt)
         self._pending = None             # the HOST_CMD of this tick, stepped at the SYNC
+        self._bench_ids = frozenset(f.frame_id for f in self.node.codec.protocol.frames)
 
     def handle(self, msg, tick: int) -> list[can.Message]:
         node = self.cia402
-        if not node.handles(msg):
+        # the bench protocol's frames first: an unconfigured node's SYNC is 0x080, HOST_CMD's ID
+        if msg.arbitration_id in self._bench_ids or not node.handles(msg):
             return super().handle(msg, tick)
         if msg.arbitration_id != node.sync_id:
             return node.handle(msg, tick)
@@ -284,3 +286,17 @@ class Cia402Emulator(Emulator):
             step = BenchCommand(cmd.speed_ref, node.torque_nm() if load_on else 0.0,
                                 cmd.drive_enable, load_on, cmd.ftc_enable)
         self.state, self.fb = self.model.step(self.state, step, self.open_mask)
+
+
+def emulator_for(mapping, params, dt: float, **kwargs) -> Emulator:
+    """The emulator a mapping asks for: with a CiA 402 load when its ``load:`` says so."""
+    if mapping is not None and mapping.cia402 is not None:
+        return Cia402Emulator(params, dt, mapping.cia402, **kwargs)
+    return Emulator(params, dt, **kwargs)
+
+
+def node_receive_ids(config: Cia402Config) -> list[int]:
+    """What the emulated node receives (its bus filter): NMT, SYNC, RPDO1, SDO, the host's
+    heartbeat."""
+    ids = config.cob_ids
+    return [ids[k] for k in ("NMT", "SYNC", "RPDO1", "SDO_RX", "HOST_HEARTBEAT")]
