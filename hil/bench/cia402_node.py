@@ -187,6 +187,8 @@ class Cia402Node:
             if self.sync_counter is not None and data[0] != self.sync_counter % \
                     max(self.sync_overflow, 1) + 1:
                 self.sync_gaps += 1
+                self.log.append((tick, f"SYNC counter {data[0]} after {self.sync_counter}: "
+                                       "SYNCs lost"))
             self.sync_counter = data[0]
         self.syncs += 1
         before = self.state
