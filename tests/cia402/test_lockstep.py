@@ -97,3 +97,20 @@ def test_a_fault_whose_cause_passed_is_reset_by_the_host(lockstep):
     assert "CiA 402: fault -> switch on disabled" in node_log
     assert emu.cia402.state.value == "ready to switch on" and emu.cia402.fault_code == 0
     assert host.drivers.load.emcy == 0 and host.drivers.load.si["state"] == "READY"
+
+
+def test_the_node_faults_when_the_hosts_heartbeat_stops(lockstep):
+    """The node watches the host's heartbeat (0x1016: 250 ms); past it, EMCY 0x8130 (CiA 301:
+    heartbeat error) and the host trips on it."""
+    class Deaf(AtTick):
+        def handle(self, msg, tick):
+            if msg.arbitration_id == 0x77F and tick > self.at:
+                return []
+            return super().handle(msg, tick)
+    host, emu = lockstep(Deaf)
+    run_sil(host, emu, 10_000)
+    assert host.mode is Mode.SAFE and host.failed and "EMCY 0x8130" in host.reason
+    # the host's heartbeat every 100 ticks, the last heard at 2500; older than 250 ms at 2751,
+    # when the node sends its EMCY; the host drains it at 2752
+    stop = next(k for k, t in host.events if "→ STOPPING" in t)
+    assert stop == 2500 + CONSUMER_TICKS + 2

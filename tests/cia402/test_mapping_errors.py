@@ -1,0 +1,51 @@
+"""A mapping's ``load: cia402:`` section: each mistake one ConfigError naming the file and key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from drivers.mapping import load_mapping
+from hil.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def mapping_with(tmp_path: Path, load) -> Path:
+    data = yaml.safe_load((ROOT / "drivers" / "cia402_mapping.yaml").read_text())
+    data["dbc"] = str(ROOT / "drivers" / "bench.dbc")
+    data["load"] = load
+    p = tmp_path / "m.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+@pytest.mark.parametrize("load, key, words", [
+    ({"cia402": {"eds": "x.eds", "node": 0}}, "load.cia402.node", "1..127"),
+    ({"cia402": {"eds": "x.eds", "node": 128}}, "load.cia402.node", "1..127"),
+    ({"cia402": {"node": 2}}, "load.cia402.eds", "missing"),
+    ({"cia402": {"eds": "nowhere.eds", "node": 2}}, "load.cia402.eds", "no such file"),
+    ({"cia402": {"eds": "ROOT", "node": 2, "rate": 1}}, "load.cia402.rate", "unknown key"),
+    ({"cia402": {"eds": "ROOT", "node": 2, "heartbeat_ms": 0}}, "load.cia402.heartbeat_ms", "1..65535"),
+    ({"cia402": {"eds": "ROOT", "node": 2}, "torque": "LOAD_FB.LoadTorque"}, "load", "cia402 alone"),
+    ({"cia402": [2]}, "load.cia402", "expected {eds"),
+])
+def test_a_bad_cia402_section_is_named(tmp_path, load, key, words):
+    eds = str(ROOT / "drivers" / "dc_load.eds")
+    if isinstance(load.get("cia402"), dict) and load["cia402"].get("eds") == "ROOT":
+        load["cia402"]["eds"] = eds
+    with pytest.raises(ConfigError) as err:
+        load_mapping(mapping_with(tmp_path, load))
+    text = str(err.value)
+    assert "\n" not in text and key in text and words in text and "m.yaml" in text, text
+
+
+def test_an_eds_that_is_no_cia402_cst_node_is_named(tmp_path):
+    eds = tmp_path / "other.eds"
+    text = (ROOT / "drivers" / "dc_load.eds").read_text()
+    eds.write_text(text.replace("[6071]", "[5071]").replace("0x6071", "0x5071"))
+    with pytest.raises(ConfigError) as err:
+        load_mapping(mapping_with(tmp_path, {"cia402": {"eds": str(eds), "node": 2}}))
+    assert "other.eds" in str(err.value) and "CiA 402" in str(err.value), str(err.value)
