@@ -196,8 +196,9 @@ class Cia402Config:
         return math.ceil(CONSUMER_FACTOR * self.heartbeat_ticks(dt))
 
 
-def load_cia402(mapping_path: Path, data) -> Cia402Config:
-    """``cia402: {eds, node, heartbeat_ms}`` of a mapping file; errors name file and key."""
+def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) -> Cia402Config:
+    """``cia402: {eds, node, heartbeat_ms}`` of a mapping file; errors name file and key.
+    ``eds_path``: where the EDS is when not where the ``eds`` key says (a run's manifest)."""
     from hil.errors import ConfigError
     key = "load.cia402"
     if not isinstance(data, Mapping):
@@ -214,7 +215,8 @@ def load_cia402(mapping_path: Path, data) -> Cia402Config:
         raise ConfigError(mapping_path, f"{key}.heartbeat_ms", f"expected 1..65535 ms, got {hb!r}")
     if "eds" not in data:
         raise ConfigError(mapping_path, f"{key}.eds", "missing")
-    eds = (Path(mapping_path).parent / str(data["eds"])).resolve()
+    eds = Path(eds_path) if eds_path is not None \
+        else (Path(mapping_path).parent / str(data["eds"])).resolve()
     if not eds.is_file():
         raise ConfigError(mapping_path, f"{key}.eds", f"no such file: {eds}")
     cfg = Cia402Config(eds=eds, node=node, heartbeat_ms=hb)
@@ -558,10 +560,18 @@ class Cia402Drivers:
         self._tl, self._enable = tl, load_enable
         return msg
 
+    def commands(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
+                 load_enable: bool, ftc_enable: bool) -> list[can.Message]:
+        return [self.command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)]
+
     def estop(self, reason: str | int = "UNSPECIFIED") -> can.Message:
         """ESTOP for the drive; the load gets a quick stop in this tick's RPDO1."""
         self._quick_stop = True
         return self.bench.estop(reason)
+
+    def estops(self, reason: str | int = "UNSPECIFIED") -> list[can.Message]:
+        self._quick_stop = True
+        return self.bench.estops(reason)
 
     def receipt(self, tick: int):
         return self.bench.receipt(tick)

@@ -24,7 +24,7 @@ from typing import Mapping
 
 import cantools
 
-from hil.errors import ProtocolError
+from drivers.errors import ProtocolError
 
 BENCH_DBC = Path(__file__).with_name("bench.dbc")
 CRC_SIGNAL = "CRC"
@@ -108,6 +108,9 @@ class Protocol:
             return self._by_name[name]
         except KeyError:
             raise ProtocolError(None, f"{self.path.name}: no frame named {name}") from None
+
+    def has(self, name: str) -> bool:
+        return name in self._by_name
 
     def by_id(self, frame_id: int) -> FrameSpec | None:
         return self._by_id.get(frame_id)

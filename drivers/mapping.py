@@ -31,8 +31,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from hil.config import load_yaml
-from hil.errors import ConfigError, ProtocolError
+from drivers.yamlfile import load_yaml
+from drivers.errors import ConfigError, ProtocolError
 
 from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, load_protocol
 from drivers.si import si_factor
@@ -83,8 +83,12 @@ class DriverMapping:
         return tuple(dict.fromkeys(b.frame for b in getattr(self, section)))
 
 
-def load_mapping(path: str | Path | None = None) -> DriverMapping:
-    """Read a mapping file (the bench's own by default); errors name the file and the key."""
+def load_mapping(path: str | Path | None = None, dbc: str | Path | None = None,
+                 eds: str | Path | None = None) -> DriverMapping:
+    """Read a mapping file (the bench's own by default); errors name the file and the key.
+
+    ``dbc`` is where its DBC is when not where the file's ``dbc`` key says (a run's manifest
+    rebuilds both files from their recorded texts); ``eds`` likewise for a CiA 402 load's EDS."""
     path = Path(path) if path is not None else BENCH_MAPPING
     data = load_yaml(path)
     if not isinstance(data, Mapping):
@@ -96,7 +100,8 @@ def load_mapping(path: str | Path | None = None) -> DriverMapping:
     if "dbc" not in data:
         raise ConfigError(path, "dbc", "missing")
     try:
-        protocol = load_protocol((path.parent / str(data["dbc"])).resolve())
+        protocol = load_protocol(Path(dbc) if dbc is not None
+                                 else (path.parent / str(data["dbc"])).resolve())
     except ProtocolError as exc:
         raise ConfigError(path, "dbc", str(exc)) from None
 
@@ -112,7 +117,7 @@ def load_mapping(path: str | Path | None = None) -> DriverMapping:
                 raise ConfigError(path, "load", "a CiA 402 load has no DBC signals: cia402 "
                                                 "alone")
             from drivers.cia402 import load_cia402
-            cia402 = load_cia402(path, entries["cia402"])
+            cia402 = load_cia402(path, entries["cia402"], eds)
             entries = {}
         bindings = []
         for domain, target in entries.items():

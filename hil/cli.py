@@ -14,6 +14,7 @@ import dataclasses
 import importlib
 import sys
 import typing
+from pathlib import Path
 from typing import Callable
 
 from hil import __version__
@@ -130,7 +131,7 @@ def number(kind: type = float, *, like: tuple[type, str] | None = None, unit: st
 
 
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
-    """The profiles of a host session (hil.session.open_session), spelled once for sil and run."""
+    """The profiles of a host session (hil.session.config.open_session), spelled once for sil and run."""
     parser.add_argument("--cycle", default="maneuver_120s", help="navigation cycle (default: maneuver_120s)")
     parser.add_argument("--scenario", default=None, help="fault scenario (name or YAML path)")
     parser.add_argument("--ship", default="ship", help="ship profile (default: profiles/ship.yaml)")
@@ -140,6 +141,16 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dω/dt estimator of eq. 39 (default: the host profile's)")
     parser.add_argument("--duration", type=duration_s, default=None,
                         help="stop after this many seconds of cycle")
+    add_mapping_argument(parser)
+
+
+def add_mapping_argument(parser: argparse.ArgumentParser, what: str = "the host speaks",
+                         default: str = "the host profile's mapping key, else the bench "
+                                        "DBC's own") -> None:
+    """The one spelling of the driver-mapping option (drivers/mapping.py): the protocol of
+    another bench, a YAML file naming its DBC; it wins over the host profile's ``mapping``."""
+    parser.add_argument("--mapping", metavar="FILE", default=None,
+                        help=f"driver mapping (YAML) of the protocol {what} (default: {default})")
 
 
 def duration_s(text: str) -> float:
@@ -162,3 +173,15 @@ def add_bus_argument(parser: argparse.ArgumentParser, required: bool = False) ->
              "virtual:bench, pcan:PCAN_USBBUS1@500000; omitted: python-can's config file "
              "and CAN_INTERFACE/CAN_CHANNEL environment variables",
     )
+
+
+def plot_file(text: str) -> Path:
+    """argparse type of a --plot FILE: a name whose extension matplotlib can write."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = Path(text).suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise argparse.ArgumentTypeError(f"cannot draw to {text!r}: give a file ending in "
+                                         f"{', '.join('.' + f for f in sorted(formats))}")
+    return Path(text)

@@ -13,8 +13,8 @@ pytest.importorskip("canopen")
 from drivers.cia402_bringup import Loopback, bring_up   # noqa: E402
 from drivers.mapping import load_mapping                # noqa: E402
 from hil.bench.cia402_node import Cia402Emulator        # noqa: E402
-from hil.host.tick import HostTick, host_drivers        # noqa: E402
-from hil.session import open_session                    # noqa: E402
+from hil.host.tick import HostTick        # noqa: E402
+from hil.session.config import open_session                    # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 MAPPING = ROOT / "drivers" / "cia402_mapping.yaml"
@@ -38,10 +38,9 @@ def short_cycle(tmp_path_factory) -> Path:
 def lockstep(mapping, short_cycle):
     """``lockstep(emulator_cls=Cia402Emulator) -> (host, emulator)``: brought up, not run."""
     def build(emulator_cls=Cia402Emulator):
-        s = open_session(cycle=str(short_cycle), mechanical=True)
+        s = open_session(cycle=str(short_cycle), mechanical=True, mapping=MAPPING)
         emu = emulator_cls(s.bench, s.settings.dt, mapping.cia402)
         bring_up(Loopback(lambda msg: emu.handle(msg, 0)), mapping.cia402, s.settings.dt)
-        host = HostTick(s.settings, s.plant, s.cycle, s.scenario,
-                        drivers=host_drivers(s.settings, mapping))
+        host = HostTick(s.settings, s.plant, s.cycle, s.scenario)
         return host, emu
     return build

@@ -10,7 +10,7 @@ import math
 from hil.bench.cia402_node import Cia402Emulator
 from hil.host.supervisor import Mode
 from drivers.receiver import Verdict
-from hil.sil import run_sil
+from hil.session.lockstep import run_sil
 
 LINK_TIMEOUT = 3
 CONSUMER_TICKS = math.ceil(2.5 * 100)

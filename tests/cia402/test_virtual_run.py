@@ -17,9 +17,9 @@ from hil.bench.cia402_node import Cia402Emulator
 from hil.bench.process import serve
 from hil.host.runtime import HostRuntime
 from hil.host.supervisor import Mode
-from hil.host.tick import HostTick, host_drivers
+from hil.host.tick import HostTick
 from hil.profiles import resolve
-from hil.session import open_session
+from hil.session.config import open_session
 
 pytestmark = pytest.mark.slow
 
@@ -30,7 +30,8 @@ def test_a_run_on_a_bus_brings_the_node_up_and_ends_safe(mapping, short_cycle, t
     profile["supervisor"]["link_timeout_ticks"] = 50
     profile["rate_hz"] = 200
     host_file.write_text(yaml.safe_dump(profile))
-    s = open_session(host=str(host_file), cycle=str(short_cycle), mechanical=True)
+    s = open_session(host=str(host_file), cycle=str(short_cycle), mechanical=True,
+                     mapping=mapping.path)
     dt = s.settings.dt
     channel = 4020 + id(tmp_path) % 1000    # a number: the BLF writer keeps it
     node_bus = can.Bus(interface="virtual", channel=channel)
@@ -43,8 +44,7 @@ def test_a_run_on_a_bus_brings_the_node_up_and_ends_safe(mapping, short_cycle, t
     try:
         record = bring_up_on_bus(host_bus, mapping.cia402, dt)
         assert record["heartbeat"] == "OPERATIONAL"
-        host = HostTick(s.settings, s.plant, s.cycle, s.scenario,
-                        drivers=host_drivers(s.settings, mapping))
+        host = HostTick(s.settings, s.plant, s.cycle, s.scenario)
         (tmp_path / "run").mkdir()
         result = HostRuntime(host, host_bus, tmp_path / "run", realtime=False).run()
     finally:

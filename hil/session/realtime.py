@@ -19,7 +19,7 @@ from hil.host.tick import HostTick
 from hil.manifest import finished, started, write_manifest
 from hil.results import read_csv, write_json
 from hil.rundir import create_run_folder
-from hil.session import Session
+from hil.session.config import Session
 from hil.units import m_s_to_kt, rad_s_to_rpm
 
 
@@ -34,7 +34,8 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
              cpu: int | None = None, dma_latency: bool = False, busload_limit: float = 0.7,
              status: bool = True, peer=None, command: str = "run",
              console=None) -> tuple[RunResult, dict]:
-    load = check_bus_load(1.0 / session.settings.dt, bitrate, busload_limit)
+    load = check_bus_load(1.0 / session.settings.dt, bitrate, busload_limit,
+                          mapping=session.settings.mapping)
     create_run_folder(out)
     host = HostTick(session.settings, session.plant, session.cycle, session.scenario,
                     inject=inject, duration=session.options.get("duration"))
