@@ -173,6 +173,7 @@ class Cia402Config:
     eds: Path
     node: int
     heartbeat_ms: int = HEARTBEAT_MS
+    eds_text: str = field(default="", repr=False)  # read once: a manifest's copy does not stay
     rated_torque: float = field(default=0.0)    # N·m, 0x6076 (mN·m in the EDS)
     max_torque: int = field(default=1000)       # per mille of rated, 0x6072
 
@@ -186,8 +187,10 @@ class Cia402Config:
                                  "HOST_HEARTBEAT": HEARTBEAT_BASE + HOST_NODE_ID})
 
     def object_dictionary(self):
-        import canopen
-        return canopen.import_od(str(self.eds), self.node)
+        """A fresh object dictionary of the node, from the EDS text."""
+        import io
+        from canopen.objectdictionary.eds import import_eds
+        return import_eds(io.StringIO(self.eds_text), self.node)
 
     def heartbeat_ticks(self, dt: float) -> int:
         return max(1, round(self.heartbeat_ms / 1000 / dt))
@@ -219,7 +222,8 @@ def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) ->
         else (Path(mapping_path).parent / str(data["eds"])).resolve()
     if not eds.is_file():
         raise ConfigError(mapping_path, f"{key}.eds", f"no such file: {eds}")
-    cfg = Cia402Config(eds=eds, node=node, heartbeat_ms=hb)
+    cfg = Cia402Config(eds=eds, node=node, heartbeat_ms=hb,
+                       eds_text=eds.read_text(encoding="latin-1"))
     try:
         od = cfg.object_dictionary()
         rated = od[0x6076].default / 1000.0

@@ -70,7 +70,7 @@ def bring_up(network, config: Cia402Config, dt: float, wait_heartbeat_s: float |
     network.add_node(node)
     where = f"CANopen node {config.node} ({config.eds.name})"
     record = {"node": config.node, "eds": config.eds.name,
-              "eds_sha256": hashlib.sha256(config.eds.read_bytes()).hexdigest(),
+              "eds_sha256": hashlib.sha256(config.eds_text.encode("latin-1")).hexdigest(),
               "cob_ids": {k: f"0x{v:03X}" for k, v in config.cob_ids.items()},
               "nmt": [], "sdo_writes": [], "sdo_reads": {}}
 

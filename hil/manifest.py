@@ -62,6 +62,8 @@ def finished(start: dict, host, **extra) -> dict:
         "final_mode": host.mode.name,
         "reason": host.reason,
         "failed": host.failed,
+        # a CiA 402 load's bring-up (SDO, NMT) before the first tick: not replayed, kept here
+        **({"cia402": host.bringup} if getattr(host, "bringup", None) else {}),
         **extra,
     }
 

@@ -235,8 +235,8 @@ class Cia402Emulator(Emulator):
     """The bench emulator whose DC load is a CiA 402 node (see the module docstring)."""
 
     def __init__(self, params, dt: float, config: Cia402Config, accept_bench_ctrl: bool = False,
-                 protocol_version: int | None = None):
-        super().__init__(params, dt, accept_bench_ctrl, protocol_version)
+                 protocol_version: int | None = None, mapping=None):
+        super().__init__(params, dt, accept_bench_ctrl, protocol_version, mapping)
         self.cia402 = Cia402Node(config, dt)
         self._pending = None             # the HOST_CMD of this tick, stepped at the SYNC
         self._bench_ids = frozenset(f.frame_id for f in self.node.codec.protocol.frames)
@@ -293,8 +293,8 @@ class Cia402Emulator(Emulator):
 def emulator_for(mapping, params, dt: float, **kwargs) -> Emulator:
     """The emulator a mapping asks for: with a CiA 402 load when its ``load:`` says so."""
     if mapping is not None and mapping.cia402 is not None:
-        return Cia402Emulator(params, dt, mapping.cia402, **kwargs)
-    return Emulator(params, dt, **kwargs)
+        return Cia402Emulator(params, dt, mapping.cia402, mapping=mapping, **kwargs)
+    return Emulator(params, dt, mapping=mapping, **kwargs)
 
 
 def node_receive_ids(config: Cia402Config) -> list[int]:

@@ -60,7 +60,7 @@ def run(args) -> int:
     from drivers.bus import open_bus
     from drivers.dbc import load_protocol
     from drivers.mapping import load_mapping
-    from hil.bench.emulator import Emulator
+    from hil.bench.cia402_node import emulator_for, node_receive_ids
     from hil.bench.process import serve
     from hil.bench.profile import load_bench
     from hil.host.rt import release, request_realtime
@@ -73,11 +73,13 @@ def run(args) -> int:
     rate = args.rate if args.rate is not None else load_host_file(args.host).rate_hz
     dt = 1.0 / rate
     scenario = load_scenario(args.scenario) if args.scenario else NO_FAULTS
-    emulator = Emulator(bench, dt, accept_bench_ctrl=args.accept_bench_ctrl,
-                        protocol_version=args.answer_protocol,
-                        mapping=load_mapping(mapping_path(args.mapping, resolve(args.host, ""))))
+    mapping = load_mapping(mapping_path(args.mapping, resolve(args.host, "")))
+    emulator = emulator_for(mapping, bench, dt, accept_bench_ctrl=args.accept_bench_ctrl,
+                            protocol_version=args.answer_protocol)
     node = emulator.node
     consumed = [node.codec[name].frame_id for name in node.consumes]
+    if mapping.cia402 is not None:      # the DC load as a CiA 402 node (docs/design/cia402.md)
+        consumed += node_receive_ids(mapping.cia402)
     # it blocks on the bus between commands (no spinning), so SCHED_FIFO costs the host nothing
     # and keeps the answer within the tick when the machine is busy
     if args.disable_watchdog:

@@ -39,7 +39,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     # imported here, not at the top: `hil run --help` should not pay for them (python-can, numpy)
     from drivers.bus import open_bus, parse_spec
-    from drivers.host import HostDrivers
+    from hil.host.tick import host_drivers
     from hil.report import write_report
     from hil.session.realtime import host_receive_ids, run_host
     from hil.rundir import run_folder
@@ -49,7 +49,7 @@ def run(args) -> int:
                            args.estimator, args.duration, mapping=args.mapping)
     _, _, bitrate = parse_spec(args.bus)
     out = run_folder(args.out, "run", session.cycle.name, args.overwrite)
-    ids = host_receive_ids(HostDrivers(session.settings.mapping))
+    ids = host_receive_ids(host_drivers(session.settings))
     with open_bus(args.bus, receive_ids=ids) as bus, \
             console_from_args(args, out, args.bus, args.inject) as console:
         result, summary = run_host(session, bus, out, bus_spec=args.bus, bitrate=bitrate,

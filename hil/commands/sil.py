@@ -69,7 +69,7 @@ def run(args) -> int:
 
 def sil_run(session, args, out):
     # imported here, not at the top: `hil sil --help` should not pay for them
-    from hil.bench.emulator import Emulator
+    from hil.bench.cia402_node import emulator_for
     from hil.console.launch import console_from_args
     from hil.host.scheduler import Scheduler
     from hil.host.signals import OperatorSignals
@@ -81,8 +81,10 @@ def sil_run(session, args, out):
 
     settings = session.settings
     host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
-    emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
-                        mapping=settings.mapping)
+    emulator = emulator_for(settings.mapping, session.bench, settings.dt, accept_bench_ctrl=True)
+    if settings.mapping is not None and settings.mapping.cia402 is not None:
+        from drivers.cia402_bringup import bring_up_in_process   # before the first tick
+        host.bringup = bring_up_in_process(emulator, settings.mapping.cia402, settings.dt)
     # the longest a run can take: waiting for the controllers, settling, arming, the cycle,
     # stopping; then it has ended by itself, in SAFE or FAULT
     s = settings.supervisor

@@ -93,6 +93,7 @@ class HostTick:
         self.vs = 0.0
         self.k_run: int | None = None
         self.inputs: list[tuple[int, Input]] = []   # (tick, input): what step() was given
+        self.bringup: dict | None = None  # what configured a CiA 402 load before tick 0 (not replayed)
         self.events: list[tuple[int, str]] = []   # (tick, text): the run's log
         self._next_event = 0
         # trace time of the next scenario event (inf: none left): step() tests only this
