@@ -41,6 +41,7 @@ SYNC_OVERFLOW = 240              # 0x1019: the SYNC counter runs 1..240
 HOST_NODE_ID = 0x7F              # the host's own heartbeat (NMT master): 0x77F
 HEARTBEAT_MS = 100               # 0x1017 of the node, and the host's own period
 CONSUMER_FACTOR = 2.5            # a heartbeat older than 2.5 periods is lost (0x1016)
+HOST_HEARTBEATS_PER_PERIOD = 4   # the host's heartbeat comes 4 times per period
 CST_MODE = 10                    # 0x6060 modes of operation: cyclic synchronous torque
 VELOCITY_UNIT_RPM = 0.01         # this node's unit of 0x606C (docs/design/cia402.md)
 RPM = 2 * math.pi / 60
@@ -198,6 +199,11 @@ class Cia402Config:
     def consumer_ticks(self, dt: float) -> int:
         return math.ceil(CONSUMER_FACTOR * self.heartbeat_ticks(dt))
 
+    def host_heartbeat_ticks(self, dt: float) -> int:
+        """The host's own heartbeat, 4 times a period: counted in ticks it executes, it must
+        not look dead to the node's wall clock when the host falls behind for a while."""
+        return max(1, round(self.heartbeat_ms / HOST_HEARTBEATS_PER_PERIOD / 1000 / dt))
+
 
 def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) -> Cia402Config:
     """``cia402: {eds, node, heartbeat_ms}`` of a mapping file; errors name file and key.
@@ -337,7 +343,7 @@ class Cia402Link:
         self.main = "TPDO1"
         self.receiver = receiver
         self.timeout = {"TPDO1": timeout_ticks}
-        self.hb_period = config.heartbeat_ticks(dt)
+        self.hb_period = config.host_heartbeat_ticks(dt)
         self.hb_timeout = config.consumer_ticks(dt)
         self.torque_unit = config.rated_torque / 1000.0     # N·m per unit of 0x6071/0x6077
         self.torque_bound = torque_bound + self.torque_unit / 2

@@ -324,7 +324,7 @@ class HostTick:
         out = d.commands(k, 0.0, 0.0, False, False, False)
         if self.failed or self._mode == Mode.FAULT:
             out += d.estops("SHUTDOWN")
-        return out + d.link_frames(k)
+        return out                       # step() adds the link's frames (a quick stop if failed)
 
     def _phases_not_planned(self, k: int, mask: int) -> None:
         """The drive reports phases open that the scenario does not open: an event, a failed run

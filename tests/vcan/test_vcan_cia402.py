@@ -5,7 +5,7 @@ what went on the wire; cantools decodes the drive's frames from the DBC, the CiA
 read by the layouts of CiA 301/402 (typed here, not taken from the code).
 
 As in test_vcan_hil.py: 200 Hz, no SCHED_FIFO, a link timeout of 100 ticks, and a heartbeat of
-400 ms (its consumer time 2.5 periods, 1 s), because the guest's one slow CPU stalls for tens
+2 s (its consumer time 2.5 periods, 5 s), because the guest's one slow CPU stalls for tens
 of ms at times. These are functional checks, not timing.
 """
 
@@ -38,7 +38,7 @@ BUS = f"socketcan:{CAN_CHANNEL}"
 HIL = [sys.executable, "-m", "hil"]
 RATE_HZ = 200
 LINK_TIMEOUT_TICKS = 100
-HEARTBEAT_MS = 400
+HEARTBEAT_MS = 2000
 DBC = cantools.database.load_file(str(ROOT / "drivers" / "bench.dbc"))
 HOST_CMD, DRIVE_FB, LOAD_FB = (DBC.get_message_by_name(n).frame_id
                                for n in ("HOST_CMD", "DRIVE_FB", "LOAD_FB"))
@@ -108,17 +108,21 @@ def test_the_cycle_with_a_phase_fault_completes_safe_over_canopen(run):
     assert summary["final_mode"] == "SAFE" and not summary["failed"], summary["reason"]
     assert "cycle complete" in summary["reason"]
     assert set(summary["frame_counts"]) == {"GOOD"}, summary["frame_counts"]
-    wire = run["wire"]
-    ids = {m.arbitration_id for m in wire}
+    # candump on the guest's one CPU drops frames of a busy bus now and then: it witnesses what
+    # went on the wire; the counts come from the host's own recording
+    ids = {m.arbitration_id for m in run["wire"]}
     assert {NMT, SDO_RX, SDO_TX, SYNC, RPDO1, TPDO1, HEARTBEAT} <= ids
     assert LOAD_FB not in ids                  # the load speaks CANopen only
-    # one SYNC per HOST_CMD (the final disabled command included), counters 1..240 in turn
-    cmds = [m for m in wire if m.arbitration_id == HOST_CMD]
-    syncs = [m.data[0] for m in wire if m.arbitration_id == SYNC]
+    # one RPDO1 and one SYNC per HOST_CMD (the final disabled command included), the SYNC's
+    # counter 1..240 in turn
+    sent = [m for m in run["log"] if not m.is_rx]
+    cmds = [m for m in sent if m.arbitration_id == HOST_CMD]
+    syncs = [m.data[0] for m in sent if m.arbitration_id == SYNC]
     assert len(syncs) == len(cmds) == summary["ticks"] + 1
+    assert len([m for m in sent if m.arbitration_id == RPDO1]) == len(cmds)
     assert syncs == [k % 240 + 1 for k in range(len(syncs))]
     # the load ran: TPDO1 reported operation enabled, its torque actual non-zero
-    tpdos = [m for m in wire if m.arbitration_id == TPDO1]
+    tpdos = [m for m in run["log"] if m.is_rx and m.arbitration_id == TPDO1]
     enabled = [m for m in tpdos
                if int.from_bytes(m.data[0:2], "little") & OPERATION_ENABLED[0] == OPERATION_ENABLED[1]]
     assert enabled and any(int.from_bytes(m.data[6:8], "little", signed=True) for m in enabled)
