@@ -81,6 +81,10 @@ def bus_load(rate_hz: float, bitrate: int | None = None,
     schedule = mapping_schedule(mapping) if mapping is not None else \
         tuple((f, f.cycle_ticks) for f in protocol.frames if f.cyclic)
     frames = tuple((f.name, frame_bits(f.dlc, f.extended), period) for f, period in schedule)
+    if mapping is not None and getattr(mapping, "cia402", None) is not None:
+        from drivers.cia402 import cyclic_frames       # the CiA 402 load's (canopen reads its EDS)
+        frames += tuple((name, frame_bits(dlc), period)
+                        for name, dlc, period in cyclic_frames(mapping.cia402, 1.0 / rate_hz))
     per_tick = sum(bits / period for _, bits, period in frames)
     return BusLoad(rate_hz=rate_hz, bitrate=bitrate, bits_per_tick=per_tick,
                    load=per_tick * rate_hz / bitrate, frames=frames)

@@ -205,6 +205,19 @@ class Cia402Config:
         return max(1, round(self.heartbeat_ms / HOST_HEARTBEATS_PER_PERIOD / 1000 / dt))
 
 
+def cyclic_frames(config: Cia402Config, dt: float) -> tuple[tuple[str, int, int], ...]:
+    """(name, DLC, period in ticks) of what the CiA 402 link puts on the bus in a run: RPDO1,
+    SYNC and TPDO1 every tick, both heartbeats (DLCs of the PDOs from the EDS's maps)."""
+    od = config.object_dictionary()
+
+    def dlc(mapping_index: int) -> int:
+        record = od[mapping_index]
+        return sum(record[i].default & 0xFF for i in range(1, record[0].default + 1)) // 8
+    return (("RPDO1", dlc(0x1600), 1), ("SYNC", 1, 1), ("TPDO1", dlc(0x1A00), 1),
+            ("HEARTBEAT", 1, config.heartbeat_ticks(dt)),
+            ("HOST_HEARTBEAT", 1, config.host_heartbeat_ticks(dt)))
+
+
 def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) -> Cia402Config:
     """``cia402: {eds, node, heartbeat_ms}`` of a mapping file; errors name file and key.
     ``eds_path``: where the EDS is when not where the ``eds`` key says (a run's manifest)."""

@@ -36,5 +36,16 @@ def test_an_eds_that_is_not_there(fails, tmp_path):
 
 def test_a_node_that_does_not_answer_its_bring_up(fails, tmp_path):
     fails(["run", "--bus", "virtual:cia402-nobody", "--mapping",
-           str(ROOT / "drivers" / "cia402_mapping.yaml"), "--no-rt", "--out", str(tmp_path / "o")],
+           str(ROOT / "drivers" / "cia402_mapping.yaml"), "--no-rt", "--busload-limit", "0.8",
+           "--out", str(tmp_path / "o")],
           "CANopen node 2", "0x1000", "No SDO response")
+
+
+def test_the_cia402_schedule_at_1_khz_is_above_the_bus_load_limit(fails, tmp_path):
+    """RPDO1 (4 bytes), SYNC (1) and TPDO1 (8) every tick on top of HOST_CMD, HOST_RECEIPT and
+    DRIVE_FB (8 each) and DRIVE_FB2 every 10th: 95 + 65 + 4·135 + 13.5 bits by Davis et al.'s
+    worst case, plus the heartbeats (65 bits every 100 and every 25 ticks), 716.8 bits a tick:
+    71.7 % of 1 Mbit/s at 1 kHz, above the 70 % limit."""
+    fails(["run", "--bus", "virtual:cia402-nobody", "--mapping",
+           str(ROOT / "drivers" / "cia402_mapping.yaml"), "--no-rt", "--out", str(tmp_path / "o")],
+          "1000 Hz", "71.7 %", "70 % limit")

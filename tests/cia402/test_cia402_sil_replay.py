@@ -5,12 +5,14 @@ texts included) — and says so no more once the host's CiA 402 side computes ot
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 import yaml
 
 from hil.cli import main as hil_main
-from tests.cia402.conftest import MAPPING
+
+MAPPING = Path(__file__).resolve().parents[2] / "drivers" / "cia402_mapping.yaml"
 
 pytestmark = pytest.mark.slow
 
