@@ -221,7 +221,7 @@ def cyclic_frames(config: Cia402Config, dt: float) -> tuple[tuple[str, int, int]
 def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) -> Cia402Config:
     """``cia402: {eds, node, heartbeat_ms}`` of a mapping file; errors name file and key.
     ``eds_path``: where the EDS is when not where the ``eds`` key says (a run's manifest)."""
-    from hil.errors import ConfigError
+    from drivers.errors import ConfigError
     key = "load.cia402"
     if not isinstance(data, Mapping):
         raise ConfigError(mapping_path, key, "expected {eds: FILE, node: N}")

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import hashlib
 
-from hil.errors import BusError
+from drivers.errors import BusError
 
 from drivers.cia402 import (CST_MODE, HOST_NODE_ID, SYNC_ID, SYNC_OVERFLOW, Cia402Config)
 
