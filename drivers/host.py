@@ -387,6 +387,10 @@ class HostDrivers(Node):
         self.note_sent(tick)
         return msg
 
+    def link_frames(self, tick: int) -> list[can.Message]:
+        """Frames of another protocol after the command (drivers.cia402): none here."""
+        return []
+
     def estops(self, reason: str | int = "UNSPECIFIED") -> list[can.Message]:
         """[ESTOP frame], or [] when the mapping has no stop frame (another bench's protocol):
         the disabled command is then the only stop."""

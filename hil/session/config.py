@@ -20,9 +20,9 @@ from hil.scenario import NO_FAULTS, Scenario, load_scenario
 from hil.ship.profile import load_ship
 
 
-SOURCE_KINDS = ("ship", "bench", "host", "cycle", "scenario", "mapping", "dbc")
+SOURCE_KINDS = ("ship", "bench", "host", "cycle", "scenario", "mapping", "dbc", "eds")
 # the file name a rebuilt source may keep, by its ending
-_SUFFIXES = {"dbc": (".dbc",)}
+_SUFFIXES = {"dbc": (".dbc",), "eds": (".eds",)}
 
 
 @dataclass(frozen=True)
@@ -49,14 +49,17 @@ def open_session(ship="ship", bench="bench", host="host", cycle="maneuver_120s",
     if scenario:
         paths["scenario"] = resolve(scenario, "scenarios")
     paths["mapping"] = mapping_path(mapping, paths["host"])
-    paths["dbc"] = load_mapping(paths["mapping"]).protocol.path
+    m = load_mapping(paths["mapping"])
+    paths["dbc"] = m.protocol.path
+    if m.cia402 is not None:            # a CiA 402 load: its EDS is an input as well
+        paths["eds"] = m.cia402.eds
     return _build(paths, {"estimator": estimator, "duration": duration, "mechanical": mechanical})
 
 
 def source(kind: str, path: str | Path) -> dict:
     """What a manifest keeps of one input file: its path, its text and the text's sha256 (a
-    DBC is read byte for byte, as latin-1: DBC files are not always UTF-8)."""
-    text = Path(path).read_text(encoding="latin-1" if kind == "dbc" else "utf-8")
+    DBC or an EDS is read byte for byte, as latin-1: they are not always UTF-8)."""
+    text = Path(path).read_text(encoding="latin-1" if kind in ("dbc", "eds") else "utf-8")
     return {"path": str(path), "text": text, "sha256": hashlib.sha256(text.encode()).hexdigest()}
 
 
@@ -83,7 +86,7 @@ def session_from_manifest(manifest: dict, where: str = "manifest.json") -> Sessi
                 name = f"{kind}{suffixes[0]}"
             p = Path(tmp) / kind / name
             p.parent.mkdir()
-            p.write_text(text, encoding="latin-1" if kind == "dbc" else "utf-8")
+            p.write_text(text, encoding="latin-1" if kind in ("dbc", "eds") else "utf-8")
             paths[kind] = p
         session = _build(paths, options)
     return replace(session, sources=sources)
@@ -98,7 +101,8 @@ def _build(paths: dict, options: dict) -> Session:
     cycle = load_cycle(paths["cycle"], max_speed=plant.max_speed)
     scen = load_scenario(paths["scenario"], cycle.duration) if "scenario" in paths else NO_FAULTS
     # a run recorded before manifests kept the mapping ran with the bench DBC's own
-    mapping = load_mapping(paths["mapping"], paths["dbc"]) if "mapping" in paths else None
+    mapping = load_mapping(paths["mapping"], paths["dbc"], paths.get("eds")) \
+        if "mapping" in paths else None
     settings = host_settings(load_host_file(paths["host"]), ship, bench, options.get("estimator"),
                              mapping)
     sources = {kind: source(kind, p) for kind, p in paths.items()}
