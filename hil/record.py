@@ -50,6 +50,18 @@ class FrameRecorder:
             container_flush()
         writer.file.flush()
 
+    def boundary(self) -> tuple[int, int]:
+        """Write out everything buffered and say where the next frame will start: (frames
+        written so far, byte offset). In a BLF that offset begins a container of its own, so a
+        reader can seek there (a checkpoint's place in the trace: hil.host.checkpoint)."""
+        writer = self._writer
+        container_flush = getattr(writer, "_flush", None)
+        if container_flush is not None:
+            while writer._buffer_size:      # a full container keeps its overflow: flush it too
+                container_flush()
+        writer.file.flush()
+        return self.count, writer.file.tell()
+
     def close(self) -> None:
         if not self._closed:
             self._closed = True

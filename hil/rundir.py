@@ -23,7 +23,7 @@ RUNS = Path("runs")
 LATEST = "latest"
 # what sil, run and demo write (the report and figures included): all --overwrite may delete
 RUN_FILES = ("manifest.json", ".manifest.json.tmp", "summary.json", "signals.csv", "timing.csv",
-             "frames.blf", "frames.asc", "frames.log", "report.html", "*.png")
+             "frames.blf", "frames.asc", "frames.log", "checkpoints.jsonl", "report.html", "*.png")
 
 
 def add_out_arguments(parser: argparse.ArgumentParser, command: str) -> None:
@@ -33,6 +33,22 @@ def add_out_arguments(parser: argparse.ArgumentParser, command: str) -> None:
                              f"runs/<UTC time>-{command}-<cycle>/; runs/latest points at it)")
     parser.add_argument("--overwrite", action="store_true",
                         help="first delete the files an earlier run wrote in --out")
+
+
+def add_checkpoint_argument(parser: argparse.ArgumentParser) -> None:
+    """``--checkpoint-every S`` (the host profile's record.checkpoint_every_s otherwise)."""
+    from hil.cli import number
+    parser.add_argument("--checkpoint-every", type=number(unit="s", ge=0, le=86_400), default=None,
+                        metavar="S", help="write the host's state beside the trace every S seconds "
+                                          "(checkpoints.jsonl; 0: none; default: the host "
+                                          "profile's record.checkpoint_every_s, 60 s)")
+
+
+def checkpoint_ticks(settings, every_s: float | None) -> int:
+    """Ticks between checkpoints: ``--checkpoint-every`` if given, else the profile's."""
+    if every_s is None:
+        return settings.checkpoint_every
+    return max(1, round(every_s / settings.dt)) if every_s > 0 else 0
 
 
 def run_folder(out: Path | None, command: str, cycle: str, overwrite: bool = False) -> Path:

@@ -33,12 +33,14 @@ def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int
             progress: Callable[[float], None] | None = None,
             inputs: dict[int, tuple[Input, ...]] | None = None,
             signals: OperatorSignals | None = None, console=None,
-            pace: Callable[[], object] | None = None) -> SilResult:
+            pace: Callable[[], object] | None = None, checkpoints=None) -> SilResult:
     """Step host and emulator until the host is SAFE/FAULT (or ``max_ticks``); ``inputs``:
     tick → the host's inputs at that tick (an operator's stop, scripted); ``signals``: the
     operator's SIGINT/SIGTERM, taken at each tick boundary as ``hil run`` takes them; ``pace``
     waits for each tick's deadline (real time, for the console); ``console``
-    (hil.console.link.HostLink) adds the operator's inputs at each tick and gets the snapshots."""
+    (hil.console.link.HostLink) adds the operator's inputs at each tick and gets the snapshots;
+    ``checkpoints`` (hil.host.checkpoint.CheckpointWriter) saves the host before the ticks
+    it is due at, ahead of their frames in the recording."""
     every = host.s.signals_every
     table = SignalTable(HOST_COLUMNS, max_ticks // every + 2)
     in_flight: deque[list] = deque([[]] * extra_delay)   # feedback on its way to the host
@@ -47,6 +49,8 @@ def run_sil(host: HostTick, emulator: Emulator, max_ticks: int, extra_delay: int
     k = 0
     dt = host.s.dt
     for k in range(max_ticks):
+        if checkpoints is not None and checkpoints.due(k):
+            checkpoints.write(k, host)
         if recorder is not None:
             for m in to_host:
                 m.timestamp = k * dt

@@ -27,6 +27,7 @@ supervisor:
 record:
   signals_every_ticks: 10     # signals.csv at 100 Hz at the default rate
   flush_interval_s: 0.5       # bound on what a kill -9 can lose from the recording
+  checkpoint_every_s: 60      # the host's state beside the trace (replay check --from/--workers)
 
 console:                      # the operator console (hil run --console; docs/console.md)
   throttle_max_rpm: 900.0     # manual throttle: the ship's rated shaft speed at most

@@ -9,7 +9,7 @@ from contextlib import nullcontext
 from hil.cli import add_session_arguments, number
 from hil.console.launch import add_console_arguments
 from hil.errors import ConfigError, HilError
-from hil.rundir import add_out_arguments
+from hil.rundir import add_checkpoint_argument, add_out_arguments
 
 
 def add_parser(sub) -> None:
@@ -24,7 +24,9 @@ def add_parser(sub) -> None:
     p.add_argument("--delay", type=number(int, ge=0, le=50), default=0, metavar="TICKS",
                    help="extra feedback delay, ticks (loop-delay study; 0 to 50)")
     p.add_argument("--mechanical", action="store_true", help="ideal torque loops (fast)")
-    p.add_argument("--trace", action="store_true", help="also write frames.blf")
+    p.add_argument("--trace", action="store_true",
+                   help="also write frames.blf (and the host's checkpoints beside it)")
+    add_checkpoint_argument(p)
     add_out_arguments(p, "sil")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--realtime", action="store_true",
@@ -49,8 +51,8 @@ def run(args) -> int:
         write_manifest(out, start)
     except OSError as exc:
         raise ConfigError(out, "--out", f"cannot write the run directory: {exc.strerror or exc}") from None
-    result, wall, trace = sil_run(session, args, out)
-    summary = write_outputs(result, session, out, wall, args, start, trace)
+    result, wall, trace, checkpoints = sil_run(session, args, out)
+    summary = write_outputs(result, session, out, wall, args, start, trace, checkpoints)
     if not args.no_figures:
         write_report(out)
     c, host = summary["comparison"], result.host
@@ -71,12 +73,14 @@ def sil_run(session, args, out):
     # imported here, not at the top: `hil sil --help` should not pay for them
     from hil.bench.emulator import Emulator
     from hil.console.launch import console_from_args
+    from hil.host.checkpoint import CheckpointWriter
     from hil.host.scheduler import Scheduler
     from hil.host.signals import OperatorSignals
     from hil.host.tick import HostTick
     from hil.manifest import trace_record
     from hil.progress import progress_bar
     from hil.record import FrameRecorder
+    from hil.rundir import checkpoint_ticks
     from hil.sil import run_sil
 
     settings = session.settings
@@ -88,6 +92,8 @@ def sil_run(session, args, out):
     limit = (s.start_timeout_ticks + s.settle_ticks + s.arm_ticks + s.stop_timeout_ticks
              + int(host.duration / settings.dt) + 100)
     recorder = FrameRecorder(out / "frames.blf") if args.trace else None
+    checkpoints = CheckpointWriter(out, checkpoint_ticks(settings, args.checkpoint_every),
+                                   recorder) if recorder is not None else None
     if args.console and not args.realtime:
         raise ConfigError("command line", "--console", "needs --realtime (a lockstep run "
                                                        "outruns any page)")
@@ -99,14 +105,18 @@ def sil_run(session, args, out):
                 (console_from_args(args, out, "virtual:sil", True) if args.realtime
                  else nullcontext()) as console:
             result = run_sil(host, emulator, limit, extra_delay=args.delay, recorder=recorder,
-                             progress=update, signals=signals, console=console, pace=pace)
+                             progress=update, signals=signals, console=console, pace=pace,
+                             checkpoints=checkpoints)
     finally:
         if recorder is not None:
             recorder.close()
-    return result, time.perf_counter() - t0, trace_record(recorder)
+            checkpoints.close()
+    return result, time.perf_counter() - t0, trace_record(recorder), \
+        checkpoints.record() if checkpoints is not None else None
 
 
-def write_outputs(result, session, out, wall, args, start: dict, trace=None) -> dict:
+def write_outputs(result, session, out, wall, args, start: dict, trace=None,
+                  checkpoints=None) -> dict:
     """signals.csv, the completed manifest and summary.json first, then the comparison with the
     reference (a simulation as long as the run) and the figures: a run interrupted while they
     are computed keeps what it ran."""
@@ -119,7 +129,8 @@ def write_outputs(result, session, out, wall, args, start: dict, trace=None) -> 
     plant, cycle, scenario, settings = session.plant, session.cycle, session.scenario, session.settings
     table, host = result.signals, result.host
     table.write_csv(out / "signals.csv")
-    write_manifest(out, finished(start, host, ticks=result.ticks, trace=trace))
+    write_manifest(out, finished(start, host, ticks=result.ticks, trace=trace,
+                                 checkpoints=checkpoints))
     emu_cols = table.as_dict()
     running = emu_cols["mode"] == 2  # RUN
     cols_run = {k: v[running] for k, v in emu_cols.items()}

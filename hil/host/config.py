@@ -62,6 +62,10 @@ class RecordFile:
                                      doc="signals.csv decimation; 100 000 ticks: one row a minute or so")
     flush_interval_s: float = param(0.5, unit="s", ge=1e-3, le=1.0,
                                     doc="what a kill -9 can lose; 1 ms-1 s")
+    checkpoint_every_s: float = param(60.0, unit="s", ge=0, le=86_400,
+                                      doc="a checkpoint of the host's state beside the trace this "
+                                          "often (replay check --from, --workers); 0: none; a day "
+                                          "at most")
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,7 @@ class HostSettings:
     supervisor: SupervisorParams
     signals_every: int
     flush_every: int           # ticks between recording flushes
+    checkpoint_every: int = 0  # ticks between checkpoints (hil.host.checkpoint; 0: none)
     plausibility: tuple[Rule, ...] = ()   # what the bench can report (bench_plausibility)
     console: ConsoleSettings = ConsoleSettings()
 
@@ -156,6 +161,8 @@ def host_settings(h: HostFile, ship: ShipProfile, bench: BenchParams,
     return HostSettings(dt=dt, emulation=emu, supervisor=sup,
                         signals_every=h.record.signals_every_ticks,
                         flush_every=ticks(h.record.flush_interval_s),
+                        checkpoint_every=ticks(h.record.checkpoint_every_s)
+                        if h.record.checkpoint_every_s > 0 else 0,
                         plausibility=bench_plausibility(bench, dt),
                         console=console_settings(h.console, dt))
 

@@ -28,6 +28,9 @@ from pathlib import Path
 from typing import Callable
 
 from drivers.dbc import CRC_SIGNAL
+from hil.errors import ConfigError
+from hil.host.checkpoint import Checkpoint
+from hil.host.state import first_difference, restore, save
 from hil.host.tick import HostTick
 from hil.replay.runinfo import RunInfo, run_info
 from hil.replay.source import TraceCounts, open_trace, with_progress
@@ -87,6 +90,9 @@ class CheckResult:
     incomplete: str = ""          # why the trace is not the whole run ("" when nothing says so)
     partial: bool = False         # checked anyway, as far as the trace goes
     total: int | None = None      # frames the whole trace holds, when the file or manifest says
+    start: Checkpoint | None = None  # checked from this checkpoint (None: from the first tick)
+    end_differs: str = ""         # a segment's end state is not its end checkpoint's: where
+    end_state: dict | None = None   # that end state (to go on from it), when it differs
 
     @property
     def status(self) -> int:
@@ -112,6 +118,9 @@ class CheckResult:
                 if self.identical else f"cannot decide tick {self.undecided.tick}"
                 if self.undecided else f"different at tick {self.first.tick}")
         out = [f"{self.trace}: {head} ({self.speed:,.0f}× real time)"]
+        if self.start is not None:
+            out.append(f"  from tick {self.start.tick:,} (t = {self.start.t_s:g} s, its "
+                       f"checkpoint): the ticks before it were not checked")
         if self.incomplete:
             out.append(f"  partial: {self._how_much()}; incomplete: {self.incomplete}")
         if self.undecided:
@@ -148,25 +157,39 @@ class CheckResult:
 
 def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict | None = None,
           order: str = "auto", progress: Callable[[int, int], None] | None = None,
-          info: RunInfo | None = None, allow_partial: bool = False) -> CheckResult:
+          info: RunInfo | None = None, allow_partial: bool = False,
+          start: Checkpoint | None = None, stop: Checkpoint | None = None,
+          state: dict | None = None) -> CheckResult:
     """Replay ``trace`` through a rebuilt host tick and compare (see the module docstring).
+
+    A segment of it (hil.replay.segments): from checkpoint ``start`` (its state, or ``state``
+    instead) up to checkpoint ``stop``, whose state the host's must then equal (else
+    ``end_differs`` says where, and ``end_state`` holds the host's).
 
     :raises TraceError: the file is not a readable trace
     :raises ConfigError: no or bad manifest, a bad override
     :raises ProtocolError: no valid command frame in the trace (another DBC)
+    :raises StateError: ``start`` is not a state this code can restore
     """
     trace = Path(trace)
-    src = open_trace(trace)
+    if start is not None and order == "bus":
+        raise ConfigError("command line", "--order", "a checkpoint's place is in the run's own "
+                                                     "recording (order recorded), not a bus log")
+    src = open_trace(trace, (start.frames, start.offset) if start else None,
+                     stop.frames if stop else None)
     info = info or run_info(trace, Path(manifest) if manifest else None, overrides)
     s = info.session
     host = HostTick(s.settings, s.plant, s.cycle, s.scenario, duration=info.duration,
                     inject=info.manifest.get("options", {}).get("inject", True))
+    if start is not None:
+        restore(host, state if state is not None else start.state)
+        order = "recorded"
     wire = Wire(host.drivers.mapping)
     inputs = info.tick_inputs()
     res = CheckResult(trace, groups=GroupStats(), counts=src.counts,
                       recorded_mode=str(info.manifest.get("final_mode", "")),
                       incomplete=src.counts.incomplete or info.disagreement(trace, src.size),
-                      partial=allow_partial, total=src.counts.expected)
+                      partial=allow_partial, total=src.counts.expected, start=start)
     if res.incomplete and not allow_partial:
         src.close()
         res.identical = False
@@ -174,7 +197,8 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     frames = with_progress(src, progress) if progress is not None else iter(src)
     t0 = time.perf_counter()
     step, compared, ticks = host.step, 0, 0
-    groups = group_ticks(frames, wire, order, res.groups)
+    groups = group_ticks(frames, wire, order, res.groups,
+                         after=(start.tick - 1, 0) if start is not None else None)
     last = False
     try:
         try:
@@ -211,7 +235,11 @@ def check(trace: str | Path, manifest: str | Path | None = None, overrides: dict
     own_order = res.groups.order == "recorded"     # the host's: all it wrote, or not
     if not res.incomplete:
         res.incomplete = src.counts.incomplete or \
-            (info.count_disagreement(src.counts.frames) if own_order else "")
+            (info.count_disagreement(src.counts.frames) if own_order and stop is None else "")
+    if stop is not None and res.identical and not res.incomplete:
+        end = save(host)
+        res.end_differs = first_difference(end, stop.state) or ""
+        res.end_state = end if res.end_differs else None
     if last and res.incomplete:          # the cut tick is not compared: the part before it is
         res.identical, res.first = True, None
     if own_order:

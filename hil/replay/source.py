@@ -72,8 +72,9 @@ class TraceCounts:
 class Trace:
     """A trace file opened for streaming; iterate it once (open another for a second pass)."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, start: tuple[int, int] | None = None, stop: int | None = None):
         self.path = Path(path)
+        self.stop = stop
         self.format = trace_format(self.path)
         if not self.path.is_file():
             raise TraceError(f"{self.path}: no such trace file")
@@ -81,6 +82,8 @@ class Trace:
         self.counts = TraceCounts()
         self._reader = self._open()
         self.counts.expected, self.counts.incomplete = self._header_claims()
+        if start is not None:
+            self._seek(*start)
         self._it = iter(self._reader)
         self._first = self._read_first()
 
@@ -107,6 +110,21 @@ class Trace:
             return None, "no 'End TriggerBlock' line at its end (cut short)"
         return None, ""
 
+    def _seek(self, frames: int, offset: int) -> None:
+        """Start after the first ``frames`` frames, which begin at byte ``offset`` (a checkpoint's
+        place: a BLF container boundary, sought; in other formats the frames are read past)."""
+        r = self._reader
+        if isinstance(r, LeanBLFReader) and r.objects is not None:
+            r.file.seek(offset)
+            r.objects = frames
+        else:
+            skipped = sum(1 for _ in zip(range(frames), r))
+            if skipped < frames:
+                self.close()
+                raise TraceError(f"{self.path}: {skipped:,} frames, fewer than the {frames:,} "
+                                 "its checkpoint counts before it")
+        self.counts.frames = frames
+
     def _read_first(self) -> can.Message | None:
         try:
             return next(self._it)
@@ -132,8 +150,9 @@ class Trace:
         self._first = None
         if msg is None:
             raise RuntimeError("a Trace can be iterated only once")
+        stop = self.stop if self.stop is not None else math.inf
         try:
-            while True:
+            while counts.frames < stop:
                 ts = msg.timestamp
                 if not last_ts <= ts < inf:         # nan, inf or back in time: look closer
                     bad = _bad_time(ts, last_ts)
@@ -190,9 +209,12 @@ class Trace:
         self.close()
 
 
-def open_trace(path: str | Path) -> Trace:
-    """Open ``path`` for streaming. :raises TraceError: missing, unknown format, not a trace."""
-    return Trace(Path(path))
+def open_trace(path: str | Path, start: tuple[int, int] | None = None,
+               stop: int | None = None) -> Trace:
+    """Open ``path`` for streaming: from its first frame, or from ``start`` = (frames before,
+    their byte offset) (a checkpoint's place), up to frame ``stop`` (counted from the file's
+    first; None: its end). :raises TraceError: missing, unknown format, not a trace."""
+    return Trace(Path(path), start, stop)
 
 
 def with_progress(trace: Trace, update: Callable[[int, int], None], every: int = 4096

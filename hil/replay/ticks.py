@@ -54,6 +54,9 @@ class Undecided(TraceError):
         self.tick, self.why = tick, why
         super().__init__(f"tick {tick}: {why}")
 
+    def __reduce__(self):            # a segment checked in another process brings it back
+        return Undecided, (self.tick, self.why)
+
 
 @dataclass(slots=True)   # one per tick: slots make it cheaper to build and read
 class TickGroup:
@@ -198,8 +201,11 @@ def _read(fc, fields, signal: str, data: bytes) -> int | None:
 
 
 def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
-                stats: GroupStats | None = None) -> Iterator[TickGroup]:
+                stats: GroupStats | None = None, after: tuple[int, int] | None = None
+                ) -> Iterator[TickGroup]:
     """Yield one :class:`TickGroup` per host tick, in tick order (see the module docstring).
+    ``after`` = (k, first tick): ``frames`` continue a trace after its tick k (a segment from a
+    checkpoint), grouped and counted as the whole trace's would be.
 
     :raises ProtocolError: no valid command frame in the trace (another DBC, or not a host trace)
     :raises Undecided: bus order with receipts, and the trace cannot say what the host drained
@@ -215,6 +221,8 @@ def group_ticks(frames: Iterable[can.Message], wire: Wire, order: str = "auto",
     n_main = len(main)
     tmod, half = wire.tick_mod, wire.tick_mod // 2
     k_prev: int | None = None
+    if after is not None:
+        k_prev, st.first_tick = after
     group: TickGroup | None = None       # the last command's tick, still taking extra output
     p_frames: list = []                  # drained before the next command
     p_answered: set = set()              # main-answer IDs among them answering the last command
