@@ -13,6 +13,9 @@ playback_speed = number(ge=0.001, le=1000)
 
 EPILOG = """examples:
   hil replay check runs/sil/frames.blf
+  hil replay check runs/sil/ --from 3000          (from its checkpoint at or before 3000 s)
+  hil replay check runs/sil/ --workers 2          (in segments, on a Dask LocalCluster)
+  hil replay check runs/*/                        (a library of runs: one table)
   hil replay check bus.log --manifest runs/sil/manifest.json --ship profiles/ship.yaml
   hil replay play runs/sil/frames.blf --bus virtual:bench --speed 2 --window 10:20 --sender HOST
   hil replay live runs/sil/frames.blf                (in-process emulator)
@@ -36,7 +39,20 @@ def add_parser(sub) -> None:
                                      "input, 3 the trace is not the whole run (cut short, "
                                      "unreadable tail, bad timestamp, files of two runs), "
                                      "4 the trace cannot decide the host's inputs.")
-    _trace_args(c)
+    c.add_argument("trace", type=Path, nargs="+",
+                   help="trace file (.blf, .asc, .log, .csv, ... or .gz) or run folder; several: "
+                        "a library, checked on one cluster into one table")
+    c.add_argument("--manifest", type=Path, default=None,
+                   help="run manifest (default: manifest.json beside the trace)")
+    c.add_argument("--from", dest="from_s", type=number(unit="s", ge=0, le=864_000), default=None,
+                   metavar="T", help="start at the run's last checkpoint at or before T seconds "
+                                     "(the ticks before it are not checked)")
+    c.add_argument("--workers", type=number(int, ge=1, le=256), default=None, metavar="N",
+                   help="check in segments cut at the run's checkpoints, on a Dask LocalCluster "
+                        "of N processes (one process in turn without Dask); the result is the "
+                        "sequential check's")
+    c.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
+                   help="the segments on this Dask scheduler instead")
     c.add_argument("--allow-partial", action="store_true",
                    help="check an incomplete trace as far as it goes and say how much that was "
                         "(exit 0/1 on that part)")
@@ -115,11 +131,37 @@ def _progress(label: str, trace: Path):
 
 
 def run_check(args) -> int:
-    from hil.replay.check import check
+    import sys
+
+    from hil.errors import ConfigError
+    from hil.replay.library import check_library, table, trace_in
     overrides = {k: getattr(args, k) for k in ("ship", "bench", "host", "cycle", "scenario")}
-    with _progress("replay check", args.trace) as update:
-        res = check(args.trace, args.manifest, overrides, args.order, progress=update,
-                    allow_partial=args.allow_partial)
+    say = lambda line: print(line, file=sys.stderr, flush=True)  # noqa: E731
+    if len(args.trace) > 1:
+        for opt, given in (("--manifest", args.manifest), ("--from", args.from_s)):
+            if given is not None:
+                raise ConfigError("command line", opt, "names one run: give one trace")
+        rows = check_library(args.trace, overrides, args.order, args.allow_partial,
+                             args.workers, args.scheduler, say)
+        print("\n".join(table(rows)))
+        return max(r.status for r in rows)
+    trace = trace_in(args.trace[0])
+    if args.from_s is not None and (args.workers or args.scheduler):
+        raise ConfigError("command line", "--from", "checks one segment: not with --workers")
+    if args.workers or args.scheduler:
+        from hil.replay.segments import check_segments
+        res = check_segments(trace, args.manifest, overrides, args.order, args.allow_partial,
+                             args.workers, args.scheduler, say)
+    else:
+        with _progress("replay check", trace) as update:
+            if args.from_s is not None:
+                from hil.replay.segments import from_time
+                res = from_time(trace, args.from_s, args.manifest, overrides, args.order,
+                                update, args.allow_partial)
+            else:
+                from hil.replay.check import check
+                res = check(trace, args.manifest, overrides, args.order, progress=update,
+                            allow_partial=args.allow_partial)
     print("\n".join(res.lines()))
     return res.status
 

@@ -93,6 +93,7 @@ class CheckResult:
     start: Checkpoint | None = None  # checked from this checkpoint (None: from the first tick)
     end_differs: str = ""         # a segment's end state is not its end checkpoint's: where
     end_state: dict | None = None   # that end state (to go on from it), when it differs
+    segments: int = 1             # checked in this many segments (hil.replay.segments)
 
     @property
     def status(self) -> int:

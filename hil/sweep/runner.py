@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 from typing import Callable, Iterable
 
-from hil.errors import HilError
+from hil.cluster import dask_available, dask_client, describe
 from hil.sweep.point import evaluate
 from hil.sweep.study import Point
 
@@ -35,14 +35,6 @@ class Cache:
         tmp.write_text(json.dumps({"key": point.key, "values": point.values, "result": result},
                                   default=str), encoding="utf-8")
         os.replace(tmp, f)
-
-
-def dask_available() -> bool:
-    try:
-        import dask.distributed  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def run_points(points: Iterable[Point], cache: Cache, *, workers: int | None = None,
@@ -77,26 +69,10 @@ def run_points(points: Iterable[Point], cache: Cache, *, workers: int | None = N
         for p in todo:
             done(p, evaluate_fn(p.inputs))
         return results
-    if not dask_available():
-        raise HilError(f"sweep --scheduler {scheduler}: needs Dask (pip install 'enps-hil[sweep]')")
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
-    cluster = None
-    if scheduler is None:
-        n = workers or os.cpu_count() or 1
-        # loopback only: this machine's cores, no listening on the network
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0" if dashboard else None)
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise HilError(f"sweep --scheduler {scheduler}: cannot connect ({exc})") from None
-    try:
-        n_workers = len(client.scheduler_info()["workers"])
-        link = f", dashboard {client.dashboard_link}" if dashboard and client.dashboard_link else ""
-        say(f"sweep: {len(todo)} points on {n_workers} Dask workers ({client.scheduler.address}){link}")
+    with dask_client("sweep", workers, scheduler, dashboard) as client:
+        say(f"sweep: {len(todo)} points on {describe(client, dashboard)}")
         by_key: dict[str, list[Point]] = {}   # points of equal inputs run once
         for p in todo:
             by_key.setdefault(f"point-{p.key}", []).append(p)
@@ -107,8 +83,4 @@ def run_points(points: Iterable[Point], cache: Cache, *, workers: int | None = N
                 r = {"error": f"{type(r).__name__}: {r}"}
             for p in by_key[future.key]:
                 done(p, r)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
     return results
