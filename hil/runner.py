@@ -33,13 +33,14 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
              frames_format: str = "blf", inject: bool = False, realtime: bool = True,
              cpu: int | None = None, dma_latency: bool = False, busload_limit: float = 0.7,
              status: bool = True, peer=None, command: str = "run",
-             console=None) -> tuple[RunResult, dict]:
+             console=None, checkpoint_every: int | None = None) -> tuple[RunResult, dict]:
     load = check_bus_load(1.0 / session.settings.dt, bitrate, busload_limit)
     create_run_folder(out)
     host = HostTick(session.settings, session.plant, session.cycle, session.scenario,
                     inject=inject, duration=session.options.get("duration"))
     runtime = HostRuntime(host, bus, out, frames_format, realtime=realtime, cpu=cpu,
                           dma_latency=dma_latency, peer=peer, console=console,
+                          checkpoint_every=checkpoint_every,
                           status=_status_line if status and sys.stderr.isatty() else None)
     start = started(session, command, inject=inject, bus=bus_spec,
                     frames_file=runtime.frames_path.name)
@@ -78,6 +79,7 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
                             if v.size and c != "t_s" and not np.isnan(v).all()}
     write_json(out / "summary.json", summary)
     write_manifest(out, finished(start, host, ticks=result.counts.ticks, trace=result.trace,
+                                 checkpoints=result.checkpoints,
                                  realtime=str(result.grants), frame_counts=counts))
     for line in stats.lines():
         print(line)

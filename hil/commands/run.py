@@ -8,7 +8,7 @@ import sys
 from hil.cli import add_bus_argument, add_session_arguments, cpu_index, load_fraction
 from hil.console.launch import add_console_arguments, console_from_args
 from hil.record import FRAME_FORMATS
-from hil.rundir import add_out_arguments
+from hil.rundir import add_checkpoint_argument, add_out_arguments
 
 
 def add_parser(sub) -> None:
@@ -27,6 +27,7 @@ def add_parser(sub) -> None:
                         "ignores it); without it the scenario only times the reconfiguration")
     p.add_argument("--format", choices=FRAME_FORMATS, default="blf", help="frame log format")
     add_out_arguments(p, "run")
+    add_checkpoint_argument(p)
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO/mlockall")
     p.add_argument("--cpu", type=cpu_index, default=None, help="pin the host to this CPU")
     p.add_argument("--dma-latency", action="store_true", help="hold /dev/cpu_dma_latency at 0")
@@ -42,7 +43,7 @@ def run(args) -> int:
     from drivers.host import HostDrivers
     from hil.report import write_report
     from hil.runner import host_receive_ids, run_host
-    from hil.rundir import run_folder
+    from hil.rundir import checkpoint_ticks, run_folder
     from hil.session import open_session
 
     session = open_session(args.ship, args.bench, args.host, args.cycle, args.scenario,
@@ -56,7 +57,9 @@ def run(args) -> int:
                                    frames_format=args.format, inject=args.inject,
                                    realtime=not args.no_rt, cpu=args.cpu,
                                    dma_latency=args.dma_latency, busload_limit=args.busload_limit,
-                                   console=console)
+                                   console=console,
+                                   checkpoint_every=checkpoint_ticks(session.settings,
+                                                                     args.checkpoint_every))
     host = result.host
     print(f"hil run: report {write_report(out)}")
     if host.failed:

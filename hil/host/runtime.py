@@ -27,6 +27,7 @@ import can
 
 from hil.errors import BusError
 from hil.host import inputs as tick_inputs
+from hil.host.checkpoint import CheckpointWriter
 from hil.host.inputs import Input, Kind
 from hil.host.reasons import Reason
 from hil.host.rt import Grants, release, request_realtime
@@ -64,18 +65,22 @@ class RunResult:
     response: Series
     error: str = ""
     trace: dict | None = None     # what the frames file holds (manifest's ``trace``), once closed
+    checkpoints: dict | None = None   # the manifest's ``checkpoints`` (hil.host.checkpoint)
 
 
 class HostRuntime:
     def __init__(self, host: HostTick, bus: can.BusABC, out: Path, frames_format: str = "blf",
                  realtime: bool = True, cpu: int | None = None, dma_latency: bool = False,
-                 status=None, peer=None, console=None):
+                 status=None, peer=None, console=None, checkpoint_every: int | None = None):
         self.host, self.bus, self.out = host, bus, out
         self.frames_path = out / f"frames.{frames_format}"
         self.realtime, self.cpu, self.dma_latency = realtime, cpu, dma_latency
         self.status = status          # callable(host, counts, n) every ~0.25 s, or None
         self.peer = peer              # callable(n) after each tick's sends: an in-process bus peer
         self.console = console        # hil.console.link.HostLink: operator inputs and snapshots
+        # ticks between checkpoints beside the frames (None: the host profile's)
+        self.checkpoint_every = host.s.checkpoint_every if checkpoint_every is None \
+            else checkpoint_every
         self.counts = RunCounts()
         self.signals = OperatorSignals()   # the next tick's inputs: signals, failures seen
 
@@ -93,6 +98,7 @@ class HostRuntime:
         signals_csv = _Guarded(CsvStream(self.out / "signals.csv", HOST_COLUMNS), self._record_failed)
         timing_csv = _Guarded(CsvStream(self.out / "timing.csv", TIMING_COLUMNS, fmt="%.1f"),
                               self._record_failed)
+        checkpoints = CheckpointWriter(self.out, self.checkpoint_every, recorder.stream)
         flush_every = host.s.flush_every
         status_every = max(1, int(0.25 / host.s.dt))
         n = 0
@@ -139,6 +145,13 @@ class HostRuntime:
                 if n % flush_every == 0:
                     for stream in (recorder, signals_csv, timing_csv):
                         stream.flush()
+                # the state before tick n, ahead of its frames: after the commands, like recording
+                if checkpoints.due(n) and not recorder.failed:
+                    try:
+                        checkpoints.write(n, host)
+                    except OSError as exc:
+                        recorder.failed = True
+                        self._record_failed(exc)
                 if self.status is not None and n % status_every == 0:
                     self.status(host, counts, n)
                 if counts.send_errors >= BUS_ERRORS_TO_TRIP or counts.recv_errors >= BUS_ERRORS_TO_TRIP:
@@ -165,7 +178,7 @@ class HostRuntime:
             sched.stop()
             self._leave(n, recorder)
             self.signals.__exit__()
-            for stream in (recorder, signals_csv, timing_csv):
+            for stream in (recorder, signals_csv, timing_csv, checkpoints):
                 try:
                     stream.close()
                 except OSError:
@@ -175,7 +188,8 @@ class HostRuntime:
             error = f"recording failed: {self.record_error}"
         # a recording that failed holds less than was written to it: no size to vouch for
         trace = None if recorder.failed else trace_record(recorder.stream)
-        return RunResult(host, counts, sched, grants, response, error, trace)
+        return RunResult(host, counts, sched, grants, response, error, trace,
+                         None if recorder.failed else checkpoints.record())
 
     # -----------------------------------------------------------------------------------------
     def _drain(self, budget: int = MAX_DRAIN) -> list:
