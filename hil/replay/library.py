@@ -35,7 +35,7 @@ class Row:
                 f"{self.seconds:.1f}", speed]
 
 
-HEADER = ["run", "verdict", "frames", "ticks", "check s", "real time"]
+HEADER = ["run", "verdict", "frames compared", "ticks", "check s", "real time"]
 
 
 def trace_in(path: Path) -> Path:
