@@ -271,9 +271,11 @@ def test_a_library_is_one_table_with_the_worst_status(recorded, tmp_path, capsys
     assert f" {sent:,} " in rows[str(recorded)]
 
 
-def test_hil_run_writes_checkpoints_that_chain(tmp_path):
+@pytest.mark.parametrize("fmt", ["blf", "log"])
+def test_hil_run_writes_checkpoints_that_chain(tmp_path, fmt):
     """A real-time host over a virtual bus: its checkpoints hold the state the replayed host
-    has at each of them (the segments prove it)."""
+    has at each of them (the segments prove it), in a BLF (sought) and a candump log (read
+    past)."""
     from drivers.bus import open_bus
     from drivers.host import HostDrivers
     from hil.bench.process import poll
@@ -284,10 +286,13 @@ def test_hil_run_writes_checkpoints_that_chain(tmp_path):
     with open_bus("virtual:cp-run") as bench_bus, \
             open_bus("virtual:cp-run", host_receive_ids(HostDrivers())) as host_bus:
         run_host(s, host_bus, tmp_path, bus_spec="virtual", bitrate=None, realtime=False,
-                 status=False, peer=lambda n: poll(emu, bench_bus, n), checkpoint_every=200)
+                 status=False, peer=lambda n: poll(emu, bench_bus, n), checkpoint_every=200,
+                 frames_format=fmt)
     m = json.loads((tmp_path / "manifest.json").read_text())
     assert m["checkpoints"]["count"] == len(read_checkpoints(tmp_path / "checkpoints.jsonl")) >= 4
-    seg, whole = check_segments(tmp_path / "frames.blf"), check(tmp_path / "frames.blf")
+    trace = tmp_path / f"frames.{fmt}"
+    seg, whole = check_segments(trace), check(trace)
+    assert seg.segments == m["checkpoints"]["count"] + 1
     assert (seg.status, seg.ticks, seg.compared) == (0, whole.ticks, whole.compared)
     assert not any("not its checkpoint's" in n for n in seg.notes), seg.notes
 
