@@ -2,7 +2,8 @@
 against 1, and a divergence in its last minute found from its checkpoint against the
 sequential check, side by side in one run.
 
-    python -m hil.lab.bench_replay_parallel [--run DIR] [--seconds 3600] [--repeat 1] [--write]
+    python -m hil.lab.bench_replay_parallel [--run DIR] [--seconds 3600] [--checkpoint-every 60]
+                                            [--repeat 1] [--write]
 
 Without ``--run`` it records the trace first (``hil sil --mechanical --trace`` of danish_seine
 for ``--seconds``; at 1 kHz an hour takes some 10 minutes of one core). Then, ``--repeat``
@@ -31,11 +32,12 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "measurements" / "replay-pa
 PLANTED_SIGNAL = "LoadTorqueRef"
 
 
-def record(out: Path, seconds: float) -> Path:
+def record(out: Path, seconds: float, every_s: float) -> Path:
     """A run folder with a trace of ``seconds`` of danish_seine and its checkpoints."""
     from hil.cli import main
     code = main(["sil", "--mechanical", "--cycle", "danish_seine", "--duration", f"{seconds:g}",
-                 "--trace", "--no-figures", "--out", str(out)])
+                 "--trace", "--checkpoint-every", f"{every_s:g}", "--no-figures", "--out",
+                 str(out)])
     if code != 0:
         raise SystemExit(f"hil sil exited {code}")
     return out
@@ -114,11 +116,13 @@ def main(argv=None) -> int:
     ap.add_argument("--run", type=Path, default=None, help="a recorded run folder (with "
                                                            "checkpoints) instead of recording one")
     ap.add_argument("--seconds", type=float, default=3600.0, help="trace length to record")
+    ap.add_argument("--checkpoint-every", type=float, default=60.0, metavar="S",
+                    help="checkpoint interval of the recording")
     ap.add_argument("--repeat", type=int, default=1, help="runs of each long check (medians)")
     ap.add_argument("--write", action="store_true", help=f"write {DOC}")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="hil-replay-par-") as tmp:
-        run = args.run or record(Path(tmp) / "run", args.seconds)
+        run = args.run or record(Path(tmp) / "run", args.seconds, args.checkpoint_every)
         manifest = json.loads((run / "manifest.json").read_text())
         dt = 1.0 / manifest["rate_hz"]
         ticks = manifest["ticks"]
@@ -160,7 +164,8 @@ def main(argv=None) -> int:
         "during the runs.",
         f"- **Command**: `python -m hil.lab.bench_replay_parallel --repeat {args.repeat}"
         f"{' --run ' + str(args.run) if args.run else ''} --write`",
-        f"- **Trace**: `hil sil --mechanical --cycle danish_seine --duration {length:g} --trace`: "
+        f"- **Trace**: `hil sil --mechanical --cycle danish_seine --duration {length:g} --trace "
+        f"--checkpoint-every {manifest.get('checkpoints', {}).get('every_ticks', 0) * dt:g}`: "
         f"{ticks:,} ticks ({length:,.0f} s at {1 / dt:g} Hz), "
         f"{manifest['trace']['frames']:,} frames, {manifest.get('checkpoints', {}).get('count', 0)} "
         f"checkpoints; planted: HOST_CMD.{PLANTED_SIGNAL} of tick {tick:,} "
