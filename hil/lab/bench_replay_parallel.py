@@ -138,6 +138,8 @@ def main(argv=None) -> int:
             "sequential, planted": [str(planted)],
             "--from its checkpoint, planted": [str(planted), "--from", f"{before:g}"],
         }
+        shown = {name: " ".join(["RUN" if a == str(run) else "PLANTED" if a == str(planted)
+                                 else a for a in argv_]) for name, argv_ in cases.items()}
         got = {name: [] for name in cases}
         loads = []
         for _ in range(args.repeat):
@@ -164,11 +166,12 @@ def main(argv=None) -> int:
         "during the runs.",
         f"- **Command**: `python -m hil.lab.bench_replay_parallel --repeat {args.repeat}"
         f"{' --run ' + str(args.run) if args.run else ''} --write`",
-        f"- **Trace**: `hil sil --mechanical --cycle danish_seine --duration {length:g} --trace "
+        f"- **Trace** (RUN): `hil sil --mechanical --cycle danish_seine --duration "
+        f"{manifest['options'].get('duration'):g} --trace "
         f"--checkpoint-every {manifest.get('checkpoints', {}).get('every_ticks', 0) * dt:g}`: "
         f"{ticks:,} ticks ({length:,.0f} s at {1 / dt:g} Hz), "
         f"{manifest['trace']['frames']:,} frames, {manifest.get('checkpoints', {}).get('count', 0)} "
-        f"checkpoints; planted: HOST_CMD.{PLANTED_SIGNAL} of tick {tick:,} "
+        f"checkpoints; PLANTED: its copy with HOST_CMD.{PLANTED_SIGNAL} of tick {tick:,} "
         f"(t = {tick * dt:g} s) one step up, CRC computed again.",
         f"- Each case a fresh `hil replay check` process (Dask start-up included), median of "
         f"{args.repeat}.",
@@ -178,7 +181,7 @@ def main(argv=None) -> int:
     ]
     for name, runs in got.items():
         v = "; ".join(sorted(f"exit {c}: {t}" for c, t in verdicts[name]))
-        lines.append(f"| `{' '.join(cases[name][1:]) or '(none)'}` {name} | {med[name]:.1f} | "
+        lines.append(f"| {name}: `hil replay check {shown[name]}` | {med[name]:.1f} | "
                      f"{', '.join(f'{w:.1f}' for w, _, _ in runs)} | {v} |")
     lines += [
         "",
