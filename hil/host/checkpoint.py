@@ -46,10 +46,10 @@ class CheckpointWriter:
         self.every, self.recorder = every, recorder
         self.path = Path(out) / CHECKPOINTS
         self.ticks: list[int] = []
-        self._file = open(self.path, "w", encoding="utf-8") if every else None
+        self._file = None            # opened at the first checkpoint: a shorter run has none
 
     def due(self, k: int) -> bool:
-        return self._file is not None and k > 0 and k % self.every == 0
+        return self.every > 0 and k > 0 and k % self.every == 0
 
     def write(self, k: int, host) -> None:
         """The checkpoint before tick ``k`` of ``host``: call it before tick k's frames are
@@ -58,6 +58,8 @@ class CheckpointWriter:
         line = {"schema": SCHEMA, "code": code_version(), "tick": k, "t_s": k * host.s.dt,
                 "trace": {"file": self.recorder.path.name, "frames": frames, "offset": offset},
                 "state": save(host)}
+        if self._file is None:
+            self._file = open(self.path, "w", encoding="utf-8")
         self._file.write(json.dumps(line, separators=(",", ":")) + "\n")
         self._file.flush()
         self.ticks.append(k)
@@ -67,7 +69,8 @@ class CheckpointWriter:
             self._file.close()
 
     def record(self) -> dict | None:
-        if self._file is None:
+        """The manifest's ``checkpoints`` (None: none written)."""
+        if not self.ticks:
             return None
         return {"file": CHECKPOINTS, "every_ticks": self.every, "count": len(self.ticks)}
 
