@@ -8,7 +8,7 @@ import sys
 from hil.cli import add_bus_arguments, add_session_arguments, bus_from_args, cpu_index, load_fraction
 from hil.console.launch import add_console_arguments, console_from_args
 from hil.record import FRAME_FORMATS
-from hil.rundir import add_out_arguments
+from hil.rundir import add_checkpoint_argument, add_out_arguments
 
 
 def add_parser(sub) -> None:
@@ -27,6 +27,7 @@ def add_parser(sub) -> None:
                         "ignores it); without it the scenario only times the reconfiguration")
     p.add_argument("--format", choices=FRAME_FORMATS, default="blf", help="frame log format")
     add_out_arguments(p, "run")
+    add_checkpoint_argument(p)
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO/mlockall")
     p.add_argument("--cpu", type=cpu_index, default=None, help="pin the host to this CPU")
     p.add_argument("--dma-latency", action="store_true", help="hold /dev/cpu_dma_latency at 0")
@@ -41,9 +42,9 @@ def run(args) -> int:
     from drivers.bus import bus_settings, describe, open_bus
     from hil.host.tick import host_drivers
     from hil.report import write_report
-    from hil.session.realtime import host_receive_ids, run_host
-    from hil.rundir import run_folder
+    from hil.rundir import checkpoint_ticks, run_folder
     from hil.session.config import open_session
+    from hil.session.realtime import host_receive_ids, run_host
 
     bus_cfg = bus_from_args(args)         # a conflict: exit 2 before anything is loaded
     settings = bus_settings(bus_cfg)
@@ -58,7 +59,9 @@ def run(args) -> int:
                                    frames_format=args.format, inject=args.inject,
                                    realtime=not args.no_rt, cpu=args.cpu,
                                    dma_latency=args.dma_latency, busload_limit=args.busload_limit,
-                                   console=console)
+                                   console=console,
+                                   checkpoint_every=checkpoint_ticks(session.settings,
+                                                                     args.checkpoint_every))
     host = result.host
     print(f"hil run: report {write_report(out)}")
     if host.failed:

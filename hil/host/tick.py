@@ -338,11 +338,10 @@ class HostTick:
 
     def _on_mode(self, k: int, dec: Decision) -> None:
         """The supervisor changed mode (step() calls this only then)."""
-        self._k_now = k
         text = f"{self._mode.name} → {dec.mode.name}"
         if dec.reason and dec.mode in (Mode.STOPPING, Mode.SAFE, Mode.FAULT):
             if self._mode in (_RUN, Mode.ARMED):
-                self.supervisor.reason = self._why_lost(dec.code, dec.reason)
+                self.supervisor.reason = self._why_lost(k, dec.code, dec.reason)
             text += f": {self.supervisor.reason}"
         self.events.append((k, text))
         if dec.mode == Mode.RUN:
@@ -351,7 +350,7 @@ class HostTick:
             self._throttle = self._w_manual = None
         self._mode = dec.mode
 
-    def _why_lost(self, code: Reason, reason: str) -> str:
+    def _why_lost(self, k: int, code: Reason, reason: str) -> str:
         """``reason``, and for a lost controller whether its frames stopped coming or kept
         coming and were dropped (a drive reporting speeds the shaft cannot reach is alive)."""
         d = self.drivers
@@ -360,7 +359,7 @@ class HostTick:
             return load_text()
         for ctl, lost in ((d.drive, Reason.DRIVE_LOST), (d.load, Reason.LOAD_LOST)):
             if code == lost and hasattr(ctl, "why_lost"):
-                return ctl.why_lost(self._k_now, reason)
+                return ctl.why_lost(k, reason)
             if code == lost and ctl.main is not None:
                 rejected = d.receiver.last_rejected.get(ctl.main)
                 if rejected is None or (ctl.main_tick is not None and rejected[1] <= ctl.main_tick):

@@ -1,4 +1,4 @@
-"""The host tick and the emulator with its CiA 402 load in lockstep (hil.sil.run_sil): a healthy
+"""The host tick and the emulator with its CiA 402 load in lockstep (hil.session.lockstep.run_sil): a healthy
 cycle, an EMCY, a heartbeat that stops, TPDOs that stop. The timeouts come from the design
 (docs/design/cia402.md): the host's link timeout (profiles/host.yaml: 3 ticks), a heartbeat
 consumer time of 2.5 producer periods (the mapping's 100 ms at 1 kHz: 250 ticks)."""
