@@ -98,3 +98,13 @@ def vcan_bus():
         yield bus
     finally:
         bus.shutdown()
+
+
+@pytest.fixture
+def home(tmp_path, monkeypatch):
+    """An empty HOME and no CAN_* variables: python-can's configuration is what a test writes
+    (the bus-option tests of tests/drivers and tests/bad_input)."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    for name in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG"):
+        monkeypatch.delenv(name, raising=False)
+    return tmp_path

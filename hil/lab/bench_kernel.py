@@ -35,6 +35,7 @@ from pathlib import Path
 from hil.bench import kernel
 from hil.bench.model import BenchCommand, BenchModel
 from hil.bench.profile import load_bench
+from hil.lab.bench_model_speed import settle
 from hil.lab.benchmarks import machine
 
 DT = 1e-3
@@ -61,21 +62,11 @@ def model_cases(p):
     ]
 
 
-def _settle(model, cmd, mask):
-    s = model.reset()
-    warm = dataclasses.replace(cmd, ftc_enable=False)
-    for _ in range(1500):                    # reach the operating point healthy
-        s, _ = model.step(s, warm)
-    for _ in range(300):                     # then the fault (and reconfiguration) settles
-        s, _ = model.step(s, cmd, mask)
-    return s
-
-
 def time_model(params, cmd, mask, ticks, block=100):
     """Median s per tick of the reference and the compiled path, timed in alternating blocks."""
     models = {"reference": BenchModel(params, DT, compiled=False),
               "compiled": BenchModel(params, DT, compiled=kernel.available())}
-    states = {name: _settle(m, cmd, mask) for name, m in models.items()}
+    states = {name: settle(m, cmd, mask) for name, m in models.items()}
     times = defaultdict(list)
     clock = time.perf_counter
     for _ in range(max(1, ticks // block)):

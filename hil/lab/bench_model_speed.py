@@ -20,13 +20,19 @@ from hil.bench.model import BenchCommand, BenchModel
 from hil.bench.profile import load_bench
 
 
-def _time_ticks(model: BenchModel, cmd: BenchCommand, mask: int, ticks: int) -> list[float]:
+def settle(model: BenchModel, cmd: BenchCommand, mask: int):
+    """The model's state at ``cmd``'s operating point with the phases of ``mask`` open."""
     s = model.reset()
     warm = dataclasses.replace(cmd, ftc_enable=False)
     for _ in range(1500):                    # reach the operating point healthy
         s, _ = model.step(s, warm)
     for _ in range(300):                     # then the fault (and reconfiguration) settles
         s, _ = model.step(s, cmd, mask)
+    return s
+
+
+def _time_ticks(model: BenchModel, cmd: BenchCommand, mask: int, ticks: int) -> list[float]:
+    s = settle(model, cmd, mask)
     out = []
     clock = time.perf_counter
     for _ in range(ticks):

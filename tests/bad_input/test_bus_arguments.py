@@ -33,14 +33,6 @@ ROWS = [
 ]
 
 
-@pytest.fixture
-def home(tmp_path, monkeypatch):
-    monkeypatch.setenv("HOME", str(tmp_path))
-    for name in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG"):
-        monkeypatch.delenv(name, raising=False)
-    return tmp_path
-
-
 @pytest.mark.parametrize("command", COMMANDS)
 @pytest.mark.parametrize("bus, words", ROWS, ids=[" ".join(r[0]) for r in ROWS])
 def test_bus_options_refused(fails, home, command, bus, words):

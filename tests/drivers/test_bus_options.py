@@ -20,15 +20,6 @@ PROTOCOL = load_protocol()
 HOST_CMD = PROTOCOL.frame("HOST_CMD").frame_id
 
 
-@pytest.fixture
-def home(tmp_path, monkeypatch):
-    """An empty HOME and no CAN_* variables: python-can's configuration is what a test writes."""
-    monkeypatch.setenv("HOME", str(tmp_path))
-    for name in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG"):
-        monkeypatch.delenv(name, raising=False)
-    return tmp_path
-
-
 def _canrc(home, **values):
     lines = ["[default]"] + [f"{k} = {v}" for k, v in values.items()]
     (home / ".canrc").write_text("\n".join(lines) + "\n")
