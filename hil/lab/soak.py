@@ -10,7 +10,7 @@ linearly). Checked every tick: the HOST_CMD Tick the emulator decodes is the hos
 counter), and at sampled ticks the feedback answers the previous tick's command, recovered
 from its 8-bit TickEcho across wraps. At the end: the bench model stepped once per command.
 
-    .venv/bin/python -m hil.lab.soak                       # 3.6 M ticks (~20 min here)
+    .venv/bin/python -m hil.lab.soak [--write]             # 3.6 M ticks (4-5 min on a free core)
     .venv/bin/python -m hil.lab.soak --ticks 200000 --start-tick 60000
 """
 
@@ -22,12 +22,18 @@ import os
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
 from hil.session.config import open_session
 
 _PAGE = os.sysconf("SC_PAGE_SIZE")
+PAGE = Path("docs/measurements/soak.md")
+ABOUT = """Lockstep SIL (mechanical bench) over the Danish-seine cycle's first hour, memory (RSS and the
+interpreter's allocated blocks), the HOST_CMD tick, the feedback echo and every frame checked as
+it goes. `tools/test` (CI) runs it in full in its second lane, after the vcan suite, and fails if
+it fails; `tests/faults/test_soak.py` runs 25,000 ticks across the 16-bit wrap in the suite."""
 
 
 def rss_bytes() -> int:
@@ -174,6 +180,8 @@ def main(argv=None) -> int:
     ap.add_argument("--start-tick", type=int, default=0)
     ap.add_argument("--every", type=int, default=100_000, help="memory sample interval, ticks")
     ap.add_argument("--cycle", default="danish_seine")
+    ap.add_argument("--write", type=Path, nargs="?", const=PAGE, default=None, metavar="PAGE",
+                    help=f"also write the figures to PAGE (default {PAGE})")
     args = ap.parse_args(argv)
 
     def progress(res, done, wall):
@@ -185,7 +193,13 @@ def main(argv=None) -> int:
     for line in res.lines():
         print(line)
     problems = res.problems()
-    print("soak: " + ("passed" if not problems else "FAILED: " + "; ".join(problems)))
+    verdict = "soak: " + ("passed" if not problems else "FAILED: " + "; ".join(problems))
+    print(verdict)
+    if args.write is not None:
+        from hil.lab.benchmarks import write_page
+        command = " ".join(["python -m hil.lab.soak", *(argv if argv is not None else sys.argv[1:])])
+        write_page(args.write, "The one-hour lockstep soak", command,
+                   ABOUT + "\n\n" + "\n".join(f"- {line}" for line in res.lines()) + f"\n\n{verdict}")
     return 1 if problems else 0
 
 
