@@ -22,23 +22,26 @@ import enum
 import math
 import struct
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
 
 import can
 
-from drivers.codec import EncodeError
+from drivers.codec import EncodeError, FrameCodec
+from drivers.dbc import Protocol
 from drivers.receiver import Verdict
 
-# CiA 301 predefined connection set: function code base + node ID
-NMT_ID, EMCY_BASE, TPDO1_BASE, RPDO1_BASE = 0x000, 0x080, 0x180, 0x200
-SDO_TX_BASE, SDO_RX_BASE, HEARTBEAT_BASE = 0x580, 0x600, 0x700
-# 0x080, CiA 301's default SYNC, is the bench protocol's HOST_CMD: the node's 0x1005 is written
-# at bring-up to this instead (above ESTOP 0x010 in priority, below every other frame)
-SYNC_ID = 0x011
+# The link's frames: the node's own COB-IDs from its EDS (Cia402Config.cob_ids), the host's
+# SYNC and NMT from the mapping's DBC (CiA 301's default SYNC ID is HOST_CMD's: the DBC's SYNC
+# is written into the node's 0x1005 at bring-up), the heartbeats as CiA 301 fixes them.
+CANOPEN_FRAMES = ("NMT", "SYNC")
+NMT_ERROR_CONTROL = 0b1110       # CiA 301 function code of the heartbeat: COB-ID = code << 7 | node
+COB_ID_11_BITS = 0x7FF           # a COB-ID object's CAN ID; bits 29-31 are flags (CiA 301)
+COB_ID_29_BIT_FRAME = 1 << 29
 SYNC_OVERFLOW = 240              # 0x1019: the SYNC counter runs 1..240
-HOST_NODE_ID = 0x7F              # the host's own heartbeat (NMT master): 0x77F
+HOST_NODE_ID = 127               # the host's node ID as NMT master, for its own heartbeat
 HEARTBEAT_MS = 100               # 0x1017 of the node, and the host's own period
 CONSUMER_FACTOR = 2.5            # a heartbeat older than 2.5 periods is lost (0x1016)
 HOST_HEARTBEATS_PER_PERIOD = 4   # the host's heartbeat comes 4 times per period
@@ -49,7 +52,6 @@ RPM = 2 * math.pi / 60
 BOOT_UP, STOPPED, OPERATIONAL, PRE_OPERATIONAL = 0x00, 0x04, 0x05, 0x7F
 NMT_NAMES = {BOOT_UP: "boot-up", STOPPED: "stopped", OPERATIONAL: "operational",
              PRE_OPERATIONAL: "pre-operational"}
-NMT_START, NMT_STOP, NMT_PRE_OPERATIONAL, NMT_RESET_COMM = 0x01, 0x02, 0x80, 0x82
 
 
 class State(enum.Enum):
@@ -177,15 +179,28 @@ class Cia402Config:
     eds_text: str = field(default="", repr=False)  # read once: a manifest's copy does not stay
     rated_torque: float = field(default=0.0)    # N·m, 0x6076 (mN·m in the EDS)
     max_torque: int = field(default=1000)       # per mille of rated, 0x6072
+    protocol: Protocol | None = field(default=None, repr=False, compare=False)  # SYNC, NMT
 
-    @property
+    @cached_property
     def cob_ids(self) -> Mapping[str, int]:
-        n = self.node
-        return MappingProxyType({"EMCY": EMCY_BASE + n, "TPDO1": TPDO1_BASE + n,
-                                 "RPDO1": RPDO1_BASE + n, "SDO_TX": SDO_TX_BASE + n,
-                                 "SDO_RX": SDO_RX_BASE + n, "HEARTBEAT": HEARTBEAT_BASE + n,
-                                 "SYNC": SYNC_ID, "NMT": NMT_ID,
-                                 "HOST_HEARTBEAT": HEARTBEAT_BASE + HOST_NODE_ID})
+        """The link's frames by name: the node's own COB-IDs from its EDS (canopen resolves
+        $NODEID), its SDO channel as canopen's client speaks it, SYNC and NMT from the DBC, the
+        heartbeats as CiA 301 fixes them."""
+        import canopen
+        od = self.object_dictionary()
+        sdo = canopen.RemoteNode(self.node, od).sdo
+        frame_id = self.protocol.frame
+        return MappingProxyType({
+            "EMCY": _can_id(od[0x1014]), "TPDO1": _can_id(od[0x1800][1]),
+            "RPDO1": _can_id(od[0x1400][1]), "SDO_TX": sdo.tx_cobid, "SDO_RX": sdo.rx_cobid,
+            "HEARTBEAT": NMT_ERROR_CONTROL << 7 | self.node,
+            "SYNC": frame_id("SYNC").frame_id, "NMT": frame_id("NMT").frame_id,
+            "HOST_HEARTBEAT": NMT_ERROR_CONTROL << 7 | HOST_NODE_ID})
+
+    def nmt_command(self, name: str) -> int:
+        """The NMT command specifier of ``name`` (START, ENTER_PRE_OPERATIONAL...): the DBC's."""
+        choices = self.protocol.frame("NMT").signal("Command").choices
+        return next(code for code, text in choices.items() if text == name)
 
     def object_dictionary(self):
         """A fresh object dictionary of the node, from the EDS text."""
@@ -205,22 +220,36 @@ class Cia402Config:
         return max(1, round(self.heartbeat_ms / HOST_HEARTBEATS_PER_PERIOD / 1000 / dt))
 
 
+def _can_id(var) -> int:
+    """The CAN ID of a COB-ID object of the EDS: bit 31 (not valid) and bit 30 (no RTR) are
+    flags the bring-up sets; bit 29, a 29-bit ID, the link does not speak."""
+    if var.default & COB_ID_29_BIT_FRAME:
+        raise ValueError(f"0x{var.index:04X} {var.name}: a 29-bit CAN ID (the link speaks "
+                         "11-bit ones)")
+    return var.default & COB_ID_11_BITS
+
+
 def cyclic_frames(config: Cia402Config, dt: float) -> tuple[tuple[str, int, int], ...]:
     """(name, DLC, period in ticks) of what the CiA 402 link puts on the bus in a run: RPDO1,
-    SYNC and TPDO1 every tick, both heartbeats (DLCs of the PDOs from the EDS's maps)."""
+    SYNC and TPDO1 every tick, both heartbeats (DLCs of the PDOs from the EDS's maps, of the
+    SYNC from the DBC)."""
     od = config.object_dictionary()
 
     def dlc(mapping_index: int) -> int:
         record = od[mapping_index]
         return sum(record[i].default & 0xFF for i in range(1, record[0].default + 1)) // 8
-    return (("RPDO1", dlc(0x1600), 1), ("SYNC", 1, 1), ("TPDO1", dlc(0x1A00), 1),
-            ("HEARTBEAT", 1, config.heartbeat_ticks(dt)),
+    return (("RPDO1", dlc(0x1600), 1), ("SYNC", config.protocol.frame("SYNC").dlc, 1),
+            ("TPDO1", dlc(0x1A00), 1), ("HEARTBEAT", 1, config.heartbeat_ticks(dt)),
             ("HOST_HEARTBEAT", 1, config.host_heartbeat_ticks(dt)))
 
 
-def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) -> Cia402Config:
+def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None,
+                protocol: Protocol | None = None) -> Cia402Config:
     """``cia402: {eds, node, heartbeat_ms}`` of a mapping file; errors name file and key.
-    ``eds_path``: where the EDS is when not where the ``eds`` key says (a run's manifest)."""
+    ``eds_path``: where the EDS is when not where the ``eds`` key says (a run's manifest);
+    ``protocol``: the mapping's DBC (the bench DBC by default), which has the host's SYNC and
+    NMT and must have no frame on the node's COB-IDs."""
+    from drivers.dbc import load_protocol
     from drivers.errors import ConfigError
     key = "load.cia402"
     if not isinstance(data, Mapping):
@@ -241,7 +270,12 @@ def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) ->
         else (Path(mapping_path).parent / str(data["eds"])).resolve()
     if not eds.is_file():
         raise ConfigError(mapping_path, f"{key}.eds", f"no such file: {eds}")
-    cfg = Cia402Config(eds=eds, node=node, heartbeat_ms=hb,
+    protocol = protocol if protocol is not None else load_protocol()
+    for name in CANOPEN_FRAMES:
+        if not protocol.has(name):
+            raise ConfigError(mapping_path, "dbc", f"{protocol.path.name} has no frame {name}, "
+                                                   "which a CiA 402 load needs")
+    cfg = Cia402Config(eds=eds, node=node, heartbeat_ms=hb, protocol=protocol,
                        eds_text=eds.read_text(encoding="latin-1"))
     try:
         od = cfg.object_dictionary()
@@ -249,11 +283,18 @@ def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None) ->
         max_torque = od[0x6072].default
         for index in (0x1400, 0x1600, 0x1800, 0x1A00, 0x6040, 0x6041, 0x606C, 0x6071, 0x6077):
             od[index]
+        ids = cfg.cob_ids
     except ImportError:
         raise ConfigError(mapping_path, key, "needs the canopen package "
                                               "(pip install 'enps-hil[canopen]')") from None
     except (KeyError, ValueError, TypeError, AttributeError) as exc:
         raise ConfigError(eds, None, f"not a CiA 402 CST node's EDS: {exc}") from None
+    for name, frame_id in ids.items():
+        taken = protocol.by_id(frame_id)
+        if taken is not None and taken.name != name:
+            raise ConfigError(mapping_path, f"{key}.node", f"node {node}'s {name} 0x{frame_id:03X}"
+                                                           f" is {taken.name} of "
+                                                           f"{protocol.path.name}")
     return replace(cfg, rated_torque=rated, max_torque=int(max_torque))
 
 
@@ -262,7 +303,7 @@ class PdoCodec:
     connected: nothing is sent or received through it); each map is compiled once into one
     ``struct`` layout from canopen's offsets and data types, since canopen's per-variable access
     costs tens of µs, too much for the tick. ``*_canopen`` encode and decode by canopen itself:
-    the reference the compiled layouts are tested against (tests/cia402/test_link.py)."""
+    the reference the compiled layouts are tested against (tests/cia402/test_cia402_link.py)."""
 
     def __init__(self, config: Cia402Config):
         import canopen
@@ -373,7 +414,8 @@ class Cia402Link:
         self._unanswered = 0                 # SYNCs sent that no good TPDO has answered yet
         self._speed_tick: int | None = None
         self.controlword = 0
-        self._rpdo_id, self._hb_id = ids["RPDO1"], ids["HOST_HEARTBEAT"]
+        self._rpdo_id, self._hb_id, self._sync_id = ids["RPDO1"], ids["HOST_HEARTBEAT"], ids["SYNC"]
+        self._sync_payload = FrameCodec(config.protocol.frame("SYNC")).packer(("Counter",))
 
     # -- receive -----------------------------------------------------------------------------
     def owns(self, msg) -> bool:
@@ -520,7 +562,7 @@ class Cia402Link:
         torque = self.target_torque(tl) if cw == ENABLE_OPERATION else 0
         self.controlword = cw
         out = [_message(self._rpdo_id, self.codec.rpdo_payload(cw, torque)),
-               _message(SYNC_ID, bytes((tick % SYNC_OVERFLOW + 1,)))]
+               _message(self._sync_id, self._sync_payload(tick % SYNC_OVERFLOW + 1))]
         self._sync_tick = tick
         self._unanswered = 1
         if tick % self.hb_period == 0:

@@ -3,9 +3,9 @@ manifest). canopen's SDO client and NMT master do the work on a ``canopen.Networ
 host's bus (its notifier runs only here, stopped before the first tick), or, in ``hil sil``, on
 :class:`Loopback`, which hands each frame to the emulator in the same thread.
 
-Steps: NMT pre-operational; SDO writes of what the host decides (SYNC COB-ID 0x1005, its counter
-0x1019, the cycle period 0x1006, heartbeats 0x1017 and 0x1016, CST in 0x6060) and of the PDOs as
-the EDS maps them (canopen's ``PdoMap.save``: disable, map, enable); SDO reads checked against
+Steps: NMT pre-operational; SDO writes of what the host decides (SYNC COB-ID 0x1005: the DBC's
+SYNC; its counter 0x1019, the cycle period 0x1006, heartbeats 0x1017 and 0x1016, CST in 0x6060)
+and of the PDOs as the EDS maps them (canopen's ``PdoMap.save``: disable, map, enable); SDO reads checked against
 the EDS (device type 0x1000 is CiA 402, 0x6502 supports CST, 0x6076 is the EDS's rated torque,
 0x6061 displays CST); NMT start. Any refusal is one line naming the node and the object.
 """
@@ -16,7 +16,7 @@ import hashlib
 
 from drivers.errors import BusError
 
-from drivers.cia402 import (CST_MODE, HOST_NODE_ID, SYNC_ID, SYNC_OVERFLOW, Cia402Config)
+from drivers.cia402 import CST_MODE, HOST_NODE_ID, SYNC_OVERFLOW, Cia402Config
 
 
 class BringupError(BusError):
@@ -28,7 +28,8 @@ def configuration(config: Cia402Config, dt: float) -> list[tuple[int, int, int, 
     consumer_ms = round(config.consumer_ticks(dt) * dt * 1000)
     return [
         (0x1006, 0, 0, "cycle period 0 while the SYNC counter is set (CiA 301)"),
-        (0x1005, 0, SYNC_ID, "SYNC COB-ID: 0x080 is the bench protocol's HOST_CMD"),
+        (0x1005, 0, config.cob_ids["SYNC"], "SYNC COB-ID: the DBC's SYNC, since CiA 301's "
+                                            "default is the bench protocol's HOST_CMD"),
         (0x1019, 0, SYNC_OVERFLOW, "SYNC with counter 1..240"),
         (0x1006, 0, round(dt * 1e6), "communication cycle period: the host tick, µs"),
         (0x1017, 0, config.heartbeat_ms, "producer heartbeat, ms"),
@@ -101,7 +102,7 @@ def bring_up(network, config: Cia402Config, dt: float, wait_heartbeat_s: float |
         record["sdo_reads"][name_of(index, sub)] = value
         return value
 
-    network.nmt.send_command(0x80)                  # all nodes: pre-operational
+    network.nmt.send_command(config.nmt_command("ENTER_PRE_OPERATIONAL"))   # every node
     record["nmt"].append("pre-operational")
     device = read(0x1000)
     if device & 0xFFFF != 402:
@@ -131,7 +132,7 @@ def bring_up(network, config: Cia402Config, dt: float, wait_heartbeat_s: float |
                                  "0x1800/0x1A00"])
     if read(0x6061) != CST_MODE:
         raise BringupError(f"{where}: modes of operation display 0x6061 is not CST ({CST_MODE})")
-    node.nmt.send_command(0x01)                     # start
+    node.nmt.send_command(config.nmt_command("START"))
     record["nmt"].append("start")
     if wait_heartbeat_s is not None:
         try:

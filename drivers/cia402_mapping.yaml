@@ -1,7 +1,7 @@
 # The bench with its DC load as a CiA 402 drive in cyclic synchronous torque mode
 # (docs/design/cia402.md): the 5-phase drive stays on the bench DBC, the load is CANopen node 2
 # described by dc_load.eds. Node 2 because its COB-IDs collide with none of the bench DBC's
-# (node 1's TPDO1 would be DRIVE_FB2 0x181, its EMCY HOST_RECEIPT 0x081).
+# frames (node 1's TPDO1 would be DRIVE_FB2, its EMCY HOST_RECEIPT: refused at loading).
 dbc: bench.dbc
 
 command:            # HOST_CMD for the drive; its load fields go out as zero

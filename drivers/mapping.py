@@ -117,7 +117,7 @@ def load_mapping(path: str | Path | None = None, dbc: str | Path | None = None,
                 raise ConfigError(path, "load", "a CiA 402 load has no DBC signals: cia402 "
                                                 "alone")
             from drivers.cia402 import load_cia402
-            cia402 = load_cia402(path, entries["cia402"], eds)
+            cia402 = load_cia402(path, entries["cia402"], eds, protocol)
             entries = {}
         bindings = []
         for domain, target in entries.items():

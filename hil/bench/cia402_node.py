@@ -19,10 +19,10 @@ import struct
 
 import can
 
-from drivers.cia402 import (BOOT_UP, CST_MODE, NMT_ID, NMT_PRE_OPERATIONAL, NMT_RESET_COMM,
-                            NMT_START, NMT_STOP, OPERATIONAL, PRE_OPERATIONAL, RPM, STOPPED,
-                            VELOCITY_UNIT_RPM, Cia402Config, PdoCodec, State, statusword_of,
-                            transition)
+from drivers.cia402 import (BOOT_UP, CANOPEN_FRAMES, CST_MODE, OPERATIONAL, PRE_OPERATIONAL, RPM,
+                            STOPPED, VELOCITY_UNIT_RPM, Cia402Config, PdoCodec, State,
+                            statusword_of, transition)
+from drivers.codec import FrameCodec
 from hil.bench.emulator import Emulator
 from hil.bench.model import BenchCommand
 
@@ -72,8 +72,9 @@ class Cia402Node:
                      self.local.rpdo, self.local.emcy):
             part.network = self.net
         self.pdo = PdoCodec(config)
-        ids = config.cob_ids
-        self.ids = ids
+        self.ids = config.cob_ids
+        self._nmt_frame = FrameCodec(config.protocol.frame("NMT"))
+        self._nmt_names = self._nmt_frame.spec.signal("Command").choices
         self.state = State.NOT_READY_TO_SWITCH_ON
         self.controlword = self._previous = 0
         self.target = 0                  # 0x6071 as received
@@ -143,7 +144,7 @@ class Cia402Node:
     # -- frames --------------------------------------------------------------------------------
     def handles(self, msg) -> bool:
         return not (msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id) and \
-            msg.arbitration_id in (NMT_ID, self.ids["SDO_RX"], self.ids["RPDO1"],
+            msg.arbitration_id in (self.ids["NMT"], self.ids["SDO_RX"], self.ids["RPDO1"],
                                    self.ids["HOST_HEARTBEAT"], self.sync_id)
 
     def handle(self, msg, tick: int) -> list[can.Message]:
@@ -151,8 +152,10 @@ class Cia402Node:
         returns nothing here; the emulator asks :meth:`on_sync` (the model steps between)."""
         cid, data = msg.arbitration_id, bytes(msg.data)
         self.net.sent = []
-        if cid == NMT_ID and len(data) == 2 and data[1] in (0, self.config.node):
-            self._nmt(data[0], tick)
+        if cid == self.ids["NMT"] and len(data) == self._nmt_frame.spec.dlc:
+            nmt = self._nmt_frame.decode(data)
+            if nmt["NodeId"] in (0, self.config.node):
+                self._nmt(nmt["Command"], tick)
         elif cid == self.ids["SDO_RX"] and self.nmt in (PRE_OPERATIONAL, OPERATIONAL):
             self.local.sdo.on_request(cid, data, 0.0)
             self._settings()
@@ -163,17 +166,19 @@ class Cia402Node:
         return self.net.sent
 
     def _nmt(self, command: int, tick: int) -> None:
-        if command == NMT_START:
+        """An NMT command, by the name the DBC's value table gives its specifier."""
+        name = self._nmt_names.get(command)
+        if name == "START":
             self.local.nmt._state = OPERATIONAL
-        elif command == NMT_STOP:
+        elif name == "STOP":
             self.local.nmt._state = STOPPED
-        elif command == NMT_PRE_OPERATIONAL:
+        elif name == "ENTER_PRE_OPERATIONAL":
             self.local.nmt._state = PRE_OPERATIONAL
-        elif command in (NMT_RESET_COMM, 0x81):
+        elif name in ("RESET_NODE", "RESET_COMMUNICATION"):
             self.local.nmt._state = PRE_OPERATIONAL
             self.state = State.NOT_READY_TO_SWITCH_ON
             self.fault_code, self.cause = 0, False
-            self.net.send_message(0x700 + self.config.node, [BOOT_UP])
+            self.net.send_message(self.ids["HEARTBEAT"], [BOOT_UP])
         self.log.append((tick, f"NMT 0x{command:02X}: now {self.local.nmt.state.lower()}"))
 
     def on_sync(self, msg, tick: int, speed: float, torque: float) -> list[can.Message]:
@@ -241,11 +246,12 @@ class Cia402Emulator(Emulator):
                          detect_open_phases)
         self.cia402 = Cia402Node(config, dt)
         self._pending = None             # the HOST_CMD of this tick, stepped at the SYNC
-        self._bench_ids = frozenset(f.frame_id for f in self.node.codec.protocol.frames)
+        self._bench_ids = frozenset(f.frame_id for f in self.node.codec.protocol.frames
+                                    if f.name not in CANOPEN_FRAMES)
 
     def handle(self, msg, tick: int) -> list[can.Message]:
         node = self.cia402
-        # the bench protocol's frames first: an unconfigured node's SYNC is 0x080, HOST_CMD's ID
+        # the bench protocol's frames first: an unconfigured node's SYNC is HOST_CMD's ID
         if msg.arbitration_id in self._bench_ids or not node.handles(msg):
             return super().handle(msg, tick)
         if msg.arbitration_id != node.sync_id:

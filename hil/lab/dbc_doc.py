@@ -92,7 +92,8 @@ def render() -> str:
     covered = [spec.data_id & 0xFF, spec.data_id >> 8] + [
         b for i, b in enumerate(payload) if i != spec.crc_byte]
     out += ["## End-to-end protection (AUTOSAR E2E profile 1)", "",
-            "Every frame carries a CRC and an alive counter, laid out as AUTOSAR E2E profile 1 "
+            "Every frame with an E2E data ID" + _but_unprotected(protocol) + " carries a CRC "
+            "and an alive counter, laid out as AUTOSAR E2E profile 1 "
             f"with data ID mode BOTH: `CRC` is byte {spec.crc_byte}, `Counter` the low nibble of "
             f"byte {spec.signal(COUNTER_SIGNAL).start // 8}.", "",
             "- **Counter**: the sender starts at 0 and adds 1 to each frame it sends, wrapping "
@@ -158,6 +159,11 @@ def render() -> str:
     out += ["", "`hil busload --rate HZ --bitrate B --limit 0.7` prints it and refuses (exit 2) a "
             "schedule above the limit.", "", _API, ""]
     return "\n".join(out)
+
+
+def _but_unprotected(protocol) -> str:
+    names = [f.name for f in protocol.frames if not f.protected]
+    return f" (all but {' and '.join(names)})" if names else ""
 
 
 def _receipt_section(codec) -> list[str]:

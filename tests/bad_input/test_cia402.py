@@ -28,6 +28,12 @@ def test_a_node_id_out_of_range(fails, tmp_path):
           "load.cia402.node", "1..127")
 
 
+def test_a_node_whose_cob_ids_are_bench_frames(fails, tmp_path):
+    m = mapping(tmp_path, {"eds": str(ROOT / "drivers" / "dc_load.eds"), "node": 1})
+    fails(["sil", "--mapping", str(m), "--out", str(tmp_path / "o")], "bad.yaml",
+          "load.cia402.node", "node 1's EMCY", "HOST_RECEIPT")
+
+
 def test_an_eds_that_is_not_there(fails, tmp_path):
     m = mapping(tmp_path, {"eds": "gone.eds", "node": 2})
     fails(["sil", "--mapping", str(m), "--out", str(tmp_path / "o")], "load.cia402.eds",

@@ -21,22 +21,44 @@ from hil.bench.profile import load_bench
 from hil.profiles import resolve
 
 DT = 1e-3
-# CiA 301 predefined connection set, function codes (typed from the standard)
-SYNC_DEFAULT, EMCY, TPDO1, RPDO1, SDO_TX, SDO_RX, HEARTBEAT = 0x080, 0x080, 0x180, 0x200, 0x580, 0x600, 0x700
+PROTOCOL = load_protocol()
+# CiA 301, predefined connection set: COB-ID = function code (4 bits) << 7 | node ID
+FUNCTION_CODE = {"NMT": 0b0000, "SYNC": 0b0001, "EMCY": 0b0001, "TPDO1": 0b0011,
+                 "RPDO1": 0b0100, "SDO_TX": 0b1011, "SDO_RX": 0b1100, "HEARTBEAT": 0b1110}
+NODE_FRAMES = ("EMCY", "TPDO1", "RPDO1", "SDO_TX", "SDO_RX", "HEARTBEAT")
+HOST_NODE = 127          # the host's node ID as NMT master (docs/design/cia402.md)
 
 
-def cob_ids(node: int, sync: int) -> set[int]:
-    return {sync, EMCY + node, TPDO1 + node, RPDO1 + node, SDO_TX + node, SDO_RX + node,
-            HEARTBEAT + node}
+def predefined(name: str, node: int = 0) -> int:
+    return FUNCTION_CODE[name] << 7 | node
+
+
+def test_the_nodes_cob_ids_are_cia301s_predefined_set(mapping):
+    """The node's own COB-IDs, read from its EDS (and canopen's SDO client), are CiA 301's
+    defaults for its node ID; NMT is CiA 301's, the host's heartbeat that of its node ID."""
+    cfg = mapping.cia402
+    assert {n: cfg.cob_ids[n] for n in NODE_FRAMES} == {n: predefined(n, cfg.node)
+                                                        for n in NODE_FRAMES}
+    assert cfg.cob_ids["HOST_HEARTBEAT"] == predefined("HEARTBEAT", HOST_NODE)
+    assert cfg.cob_ids["NMT"] == PROTOCOL.frame("NMT").frame_id == predefined("NMT")
+
+
+def test_the_sync_is_the_dbcs_since_cia301s_default_is_host_cmd(mapping):
+    cob_ids = mapping.cia402.cob_ids
+    assert cob_ids["SYNC"] == PROTOCOL.frame("SYNC").frame_id
+    assert PROTOCOL.by_id(predefined("SYNC")).name == "HOST_CMD"
+    # above ESTOP in priority (a lower ID wins arbitration), below every other frame
+    others = [f.frame_id for f in PROTOCOL.frames if f.name not in ("NMT", "ESTOP", "SYNC")]
+    assert PROTOCOL.frame("ESTOP").frame_id < cob_ids["SYNC"] < min(others)
 
 
 def test_cob_ids_collide_with_no_bench_frame(mapping):
-    bench_ids = {f.frame_id for f in load_protocol().frames}
-    cfg = mapping.cia402
-    assert set(cfg.cob_ids.values()) == cob_ids(cfg.node, 0x011) | {0x000, HEARTBEAT + 0x7F}
-    assert not set(cfg.cob_ids.values()) & bench_ids
-    # the defaults would: node 1 with SYNC at 0x080 hits HOST_CMD, HOST_RECEIPT and DRIVE_FB2
-    assert cob_ids(1, SYNC_DEFAULT) & bench_ids == {0x080, 0x081, 0x181}
+    bench_ids = {f.frame_id for f in PROTOCOL.frames if f.name not in ("NMT", "SYNC")}
+    assert not set(mapping.cia402.cob_ids.values()) & bench_ids
+    # the defaults would: node 1 with SYNC at CiA 301's default hits three bench frames
+    defaults = {predefined(n, 1) for n in NODE_FRAMES} | {predefined("SYNC")}
+    assert {PROTOCOL.by_id(i).name for i in defaults & bench_ids} == \
+        {"HOST_CMD", "HOST_RECEIPT", "DRIVE_FB2"}
 
 
 def test_eds_rated_torque_is_the_dc_machine_of_the_bench_profile(mapping):
@@ -54,7 +76,8 @@ def tpdo(mapping, state=State.OPERATION_ENABLED, rpm=0.0, torque_nm=0.0) -> can.
     from drivers.cia402 import PdoCodec
     data = PdoCodec(mapping.cia402).tpdo_payload(statusword_of(state), round(rpm * 100),
                                                  round(torque_nm / 4.58e-3))
-    return can.Message(arbitration_id=0x182, data=data, is_extended_id=False)
+    return can.Message(arbitration_id=mapping.cia402.cob_ids["TPDO1"], data=data,
+                       is_extended_id=False)
 
 
 def test_a_tpdo_answers_one_sync(mapping):
@@ -83,19 +106,21 @@ def test_tpdo_rejections(mapping):
     bad = tpdo(mapping)
     bad.data = bytes([0x0F & 0x0C, 0]) + bytes(bad.data[2:])      # statusword 0x000C: no state
     assert ln.receive(bad, 2) is Verdict.OUT_OF_RANGE
-    assert ln.receive(can.Message(arbitration_id=0x702, data=b"\x33", is_extended_id=False), 2) \
-        is Verdict.OUT_OF_RANGE
+    heartbeat = mapping.cia402.cob_ids["HEARTBEAT"]
+    assert ln.receive(can.Message(arbitration_id=heartbeat, data=b"\x33", is_extended_id=False),
+                      2) is Verdict.OUT_OF_RANGE
 
 
 def test_emcy_faults_until_its_error_reset(mapping):
     ln = link(mapping)
     ln.transmit(0, 0.0, False, False)
     ln.receive(tpdo(mapping), 1)
-    emcy = can.Message(arbitration_id=0x082, data=bytes([0x10, 0x23, 0x01, 0, 0, 0, 0, 0]),
+    emcy_id = mapping.cia402.cob_ids["EMCY"]
+    emcy = can.Message(arbitration_id=emcy_id, data=bytes([0x10, 0x23, 0x01, 0, 0, 0, 0, 0]),
                        is_extended_id=False)
     assert ln.receive(emcy, 1) is Verdict.GOOD
     assert ln.si["state"] == "FAULT" and "EMCY 0x2310" in ln.fault_text()
-    ln.receive(can.Message(arbitration_id=0x082, data=bytes(8), is_extended_id=False), 2)
+    ln.receive(can.Message(arbitration_id=emcy_id, data=bytes(8), is_extended_id=False), 2)
     assert ln.si["state"] == "RUNNING"
 
 
@@ -112,8 +137,10 @@ def test_the_host_frames_of_a_tick(mapping):
     ln = link(mapping)
     frames = ln.transmit(100, 0.0, False, False)
     # RPDO1 (controlword shutdown 0x0006, torque 0), SYNC counter 100 % 240 + 1, host heartbeat
+    ids = mapping.cia402.cob_ids
     assert [(m.arbitration_id, bytes(m.data)) for m in frames] == [
-        (0x202, bytes([0x06, 0, 0, 0])), (0x011, bytes([101])), (0x77F, bytes([0x05]))]
+        (ids["RPDO1"], bytes([0x06, 0, 0, 0])), (ids["SYNC"], bytes([101])),
+        (ids["HOST_HEARTBEAT"], bytes([0x05]))]
     assert ln.transmit(101, 0.0, False, True)[0].data[0] == 0x02        # quick stop
 
 
@@ -146,10 +173,24 @@ def test_bring_up_over_a_bus(mapping, virtual_pair):
     finally:
         net.notifier.stop()
     node = emu.cia402
-    assert node.read(0x1005) == 0x011 and node.read(0x6060) == 10      # docs: SYNC 0x011, CST
+    assert node.read(0x1005) == PROTOCOL.frame("SYNC").frame_id and node.read(0x6060) == 10  # CST
     assert node.read(0x1006) == 1000 and node.read(0x1019) == 240
     assert node.operational and record["heartbeat"] == "OPERATIONAL"
     assert record["sdo_reads"]["0x6076"] == 4580
+
+
+def test_canopens_nmt_master_speaks_the_dbcs_nmt(mapping):
+    """canopen sends NMT itself: its frames must be the DBC's NMT (ID, layout, value table)."""
+    from drivers.cia402_bringup import Loopback
+    emu = Cia402Emulator(load_bench(resolve("bench", "")), DT, mapping.cia402)
+    net = Loopback(lambda msg: emu.handle(msg, 0))
+    bring_up(net, mapping.cia402, DT)
+    nmt = Codec(PROTOCOL)["NMT"]
+    sent = [nmt.spec.message.decode(bytes(m.data)) for m in net.sent
+            if m.arbitration_id == nmt.frame_id]
+    assert [(str(m["Command"]), m["NodeId"]) for m in sent] == \
+        [("ENTER_PRE_OPERATIONAL", 0), ("START", mapping.cia402.node)]
+    assert emu.cia402.operational
 
 
 def test_bring_up_of_a_node_that_is_not_there(mapping, virtual_pair):

@@ -70,7 +70,8 @@ def test_tpdos_that_stop_lose_the_load_after_the_link_timeout(lockstep):
     class Mute(AtTick):
         def handle(self, msg, tick):
             out = super().handle(msg, tick)
-            return [m for m in out if tick < self.at or m.arbitration_id != 0x182]
+            tpdo1 = self.cia402.ids["TPDO1"]
+            return [m for m in out if tick < self.at or m.arbitration_id != tpdo1]
     host, emu = lockstep(Mute)
     run_sil(host, emu, 10_000)
     assert host.mode is Mode.SAFE and host.failed
@@ -104,7 +105,7 @@ def test_the_node_faults_when_the_hosts_heartbeat_stops(lockstep):
     heartbeat error) and the host trips on it."""
     class Deaf(AtTick):
         def handle(self, msg, tick):
-            if msg.arbitration_id == 0x77F and tick > self.at:
+            if msg.arbitration_id == self.cia402.ids["HOST_HEARTBEAT"] and tick > self.at:
                 return []
             return super().handle(msg, tick)
     host, emu = lockstep(Deaf)

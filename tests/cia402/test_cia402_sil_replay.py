@@ -60,4 +60,4 @@ def test_replay_check_sees_a_changed_cia402_host(sil_run, capsys, monkeypatch):
     capsys.readouterr()
     status = hil_main(["replay", "check", str(out / "frames.blf")])
     printed = capsys.readouterr().out
-    assert status == 1 and "0x011" in printed, printed
+    assert status == 1 and "SYNC.Counter: recorded 240, recomputed 1" in printed, printed

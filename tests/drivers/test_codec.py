@@ -42,9 +42,11 @@ def test_encode_identical_to_cantools(fc, data):
     values = _values(fc, data)
     payload = fc.encode(values)
     msg = fc.spec.message
-    crc = e2e_p01_crc(fc.spec.data_id, payload, fc.spec.crc_byte)
-    assert payload[fc.spec.crc_byte] == crc  # CRC by the independent AUTOSAR-chained reference
-    reference = msg.encode({**values, "CRC": crc}, scaling=True, strict=True)
+    crc = {}
+    if fc.spec.protected:   # CRC by the independent AUTOSAR-chained reference
+        crc = {"CRC": e2e_p01_crc(fc.spec.data_id, payload, fc.spec.crc_byte)}
+        assert payload[fc.spec.crc_byte] == crc["CRC"]
+    reference = msg.encode({**values, **crc}, scaling=True, strict=True)
     assert payload == bytes(reference)
     decoded = msg.decode(payload, decode_choices=False)
     for name, x in values.items():

@@ -16,7 +16,10 @@ from drivers.dbc import BENCH_DBC, load_protocol
 PROTOCOL_MD = Path(__file__).resolve().parents[2] / "docs" / "design" / "protocol.md"
 # who the table names → DBC nodes: the emulator plays both controllers; bus recorders only listen
 NODE = {"host": {"HOST"}, "drive": {"DRIVE"}, "load": {"LOAD"}, "test harness": {"HARNESS"},
-        "emulator": {"DRIVE", "LOAD"}, "bus recorders": set()}
+        "emulator": {"DRIVE", "LOAD"}, "bus recorders": set(), "CiA 402 load": {"LOAD"}}
+# the frames of CiA 301 the table sends to a CiA 402 load, their DLC as CiA 301 lays them out:
+# NMT a command specifier and a node ID, SYNC its counter
+CIA301_DLC = {"NMT": 2, "SYNC": 1}
 
 
 def documented_frames() -> dict[int, tuple[str, set, set, bool]]:
@@ -59,8 +62,11 @@ def test_frames_match_design_table():
         assert f.name == name
         assert set(f.senders) == senders and set(f.receivers) == receivers
         assert f.cyclic == cyclic
-        assert f.dlc == 8 and not f.extended  # classic CAN, 11-bit IDs, DLC 8 (brief)
-        assert f.protected
+        assert not f.extended                 # classic CAN, 11-bit IDs
+        if f.name in CIA301_DLC:
+            assert f.dlc == CIA301_DLC[f.name] and not f.protected
+        else:
+            assert f.dlc == 8 and f.protected  # the bench protocol's: DLC 8, E2E
 
 
 def test_periods():
@@ -92,8 +98,8 @@ def test_torque_resolution(frame, signal):
 
 
 def test_data_ids_are_unique():
-    ids = [f.data_id for f in load_protocol().frames]
-    assert len(set(ids)) == len(ids)
+    ids = [f.data_id for f in load_protocol().frames if f.protected]
+    assert len(set(ids)) == len(ids) == len(PROTOCOL_TABLE) - len(CIA301_DLC)
 
 
 def test_cantools_dump_lists_every_frame():

@@ -2,6 +2,7 @@
 CiA 402 node (docs/design/cia402.md): bring-up by SDO and NMT, then a short cycle with a phase
 fault on the drive, and the host's recording replays identical. ``candump`` is the witness of
 what went on the wire; cantools decodes the drive's frames from the DBC, the CiA 402 frames are
+named by their IDs in the DBC (SYNC, NMT) and in the node's EDS read by canopen (PDOs, SDO) and
 read by the layouts of CiA 301/402 (typed here, not taken from the code).
 
 As in test_vcan_hil.py: 200 Hz, no SCHED_FIFO, a link timeout of 100 ticks, and a heartbeat of
@@ -42,10 +43,21 @@ HEARTBEAT_MS = 2000
 DBC = cantools.database.load_file(str(ROOT / "drivers" / "bench.dbc"))
 HOST_CMD, DRIVE_FB, LOAD_FB = (DBC.get_message_by_name(n).frame_id
                                for n in ("HOST_CMD", "DRIVE_FB", "LOAD_FB"))
-# node 2, SYNC at 0x011 (docs/design/cia402.md); CiA 301 function codes
-NODE, SYNC = 2, 0x011
-TPDO1, RPDO1, HEARTBEAT, SDO_RX, SDO_TX, NMT = 0x180 + NODE, 0x200 + NODE, 0x700 + NODE, \
-    0x600 + NODE, 0x580 + NODE, 0x000
+SYNC, NMT = (DBC.get_message_by_name(n).frame_id for n in ("SYNC", "NMT"))
+NODE = 2                             # drivers/cia402_mapping.yaml
+
+
+def node_cob_ids(node: int) -> tuple[int, ...]:
+    """TPDO1, RPDO1 (0x1800/0x1400 sub1, 11 bits) of the EDS, SDO rx/tx as canopen's client
+    speaks them, the heartbeat as CiA 301 gives it (function code 0b1110 << 7 | node ID)."""
+    import canopen
+    od = canopen.import_od(str(ROOT / "drivers" / "dc_load.eds"), node)
+    sdo = canopen.RemoteNode(node, od).sdo
+    return (od[0x1800][1].default & 0x7FF, od[0x1400][1].default & 0x7FF, 0b1110 << 7 | node,
+            sdo.rx_cobid, sdo.tx_cobid)
+
+
+TPDO1, RPDO1, HEARTBEAT, SDO_RX, SDO_TX = node_cob_ids(NODE)
 OPERATION_ENABLED = (0x6F, 0x27)     # statusword mask, value (CiA 402 state coding)
 CYCLE = {"description": "vcan CiA 402 test: 500 rpm in 3 s, hold",
          "points": [[0, 0], [1, 0], [4, 500], [8, 500]]}
