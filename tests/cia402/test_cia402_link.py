@@ -27,6 +27,9 @@ FUNCTION_CODE = {"NMT": 0b0000, "SYNC": 0b0001, "EMCY": 0b0001, "TPDO1": 0b0011,
                  "RPDO1": 0b0100, "SDO_TX": 0b1011, "SDO_RX": 0b1100, "HEARTBEAT": 0b1110}
 NODE_FRAMES = ("EMCY", "TPDO1", "RPDO1", "SDO_TX", "SDO_RX", "HEARTBEAT")
 HOST_NODE = 127          # the host's node ID as NMT master (docs/design/cia402.md)
+# CiA 301, NMT node control: the command specifiers
+NMT_COMMAND = {"START": 1, "STOP": 2, "ENTER_PRE_OPERATIONAL": 128, "RESET_NODE": 129,
+               "RESET_COMMUNICATION": 130}
 
 
 def predefined(name: str, node: int = 0) -> int:
@@ -180,7 +183,10 @@ def test_bring_up_over_a_bus(mapping, virtual_pair):
 
 
 def test_canopens_nmt_master_speaks_the_dbcs_nmt(mapping):
-    """canopen sends NMT itself: its frames must be the DBC's NMT (ID, layout, value table)."""
+    """canopen sends NMT itself: its frames must be the DBC's NMT (ID, layout, value table),
+    whose command specifiers are CiA 301's."""
+    assert dict(PROTOCOL.frame("NMT").signal("Command").choices) == \
+        {code: name for name, code in NMT_COMMAND.items()}
     from drivers.cia402_bringup import Loopback
     emu = Cia402Emulator(load_bench(resolve("bench", "")), DT, mapping.cia402)
     net = Loopback(lambda msg: emu.handle(msg, 0))
