@@ -36,7 +36,8 @@ from drivers.receiver import Verdict
 # The link's frames: the node's own COB-IDs from its EDS (Cia402Config.cob_ids), the host's
 # SYNC and NMT from the mapping's DBC (CiA 301's default SYNC ID is HOST_CMD's: the DBC's SYNC
 # is written into the node's 0x1005 at bring-up), the heartbeats as CiA 301 fixes them.
-CANOPEN_FRAMES = ("NMT", "SYNC")
+CANOPEN_FRAMES = {"NMT": ("Command", "NodeId"), "SYNC": ("Counter",)}   # and their signals
+NMT_COMMANDS = ("START", "STOP", "ENTER_PRE_OPERATIONAL", "RESET_NODE", "RESET_COMMUNICATION")
 NMT_ERROR_CONTROL = 0b1110       # CiA 301 function code of the heartbeat: COB-ID = code << 7 | node
 COB_ID_11_BITS = 0x7FF           # a COB-ID object's CAN ID; bits 29-31 are flags (CiA 301)
 COB_ID_29_BIT_FRAME = 1 << 29
@@ -189,12 +190,12 @@ class Cia402Config:
         import canopen
         od = self.object_dictionary()
         sdo = canopen.RemoteNode(self.node, od).sdo
-        frame_id = self.protocol.frame
+        frame = self.protocol.frame
         return MappingProxyType({
             "EMCY": _can_id(od[0x1014]), "TPDO1": _can_id(od[0x1800][1]),
             "RPDO1": _can_id(od[0x1400][1]), "SDO_TX": sdo.tx_cobid, "SDO_RX": sdo.rx_cobid,
             "HEARTBEAT": NMT_ERROR_CONTROL << 7 | self.node,
-            "SYNC": frame_id("SYNC").frame_id, "NMT": frame_id("NMT").frame_id,
+            "SYNC": frame("SYNC").frame_id, "NMT": frame("NMT").frame_id,
             "HOST_HEARTBEAT": NMT_ERROR_CONTROL << 7 | HOST_NODE_ID})
 
     def nmt_command(self, name: str) -> int:
@@ -271,10 +272,17 @@ def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None,
     if not eds.is_file():
         raise ConfigError(mapping_path, f"{key}.eds", f"no such file: {eds}")
     protocol = protocol if protocol is not None else load_protocol()
-    for name in CANOPEN_FRAMES:
+    for name, signals in CANOPEN_FRAMES.items():
         if not protocol.has(name):
             raise ConfigError(mapping_path, "dbc", f"{protocol.path.name} has no frame {name}, "
                                                    "which a CiA 402 load needs")
+        if tuple(s.name for s in protocol.frame(name).signals) != signals:
+            raise ConfigError(mapping_path, "dbc", f"{protocol.path.name}: {name} must have the "
+                                                   f"signals {', '.join(signals)} (CiA 301)")
+    missing = set(NMT_COMMANDS) - set(protocol.frame("NMT").signal("Command").choices.values())
+    if missing:
+        raise ConfigError(mapping_path, "dbc", f"{protocol.path.name}: NMT.Command has no value "
+                                               f"{', '.join(sorted(missing))}")
     cfg = Cia402Config(eds=eds, node=node, heartbeat_ms=hb, protocol=protocol,
                        eds_text=eds.read_text(encoding="latin-1"))
     try:

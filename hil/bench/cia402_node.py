@@ -19,9 +19,9 @@ import struct
 
 import can
 
-from drivers.cia402 import (BOOT_UP, CANOPEN_FRAMES, CST_MODE, OPERATIONAL, PRE_OPERATIONAL, RPM,
-                            STOPPED, VELOCITY_UNIT_RPM, Cia402Config, PdoCodec, State,
-                            statusword_of, transition)
+from drivers.cia402 import (BOOT_UP, CANOPEN_FRAMES, COB_ID_11_BITS, CST_MODE, OPERATIONAL,
+                            PRE_OPERATIONAL, RPM, STOPPED, VELOCITY_UNIT_RPM, Cia402Config,
+                            PdoCodec, State, statusword_of, transition)
 from drivers.codec import FrameCodec
 from hil.bench.emulator import Emulator
 from hil.bench.model import BenchCommand
@@ -98,7 +98,7 @@ class Cia402Node:
 
     def _settings(self) -> None:
         """What the node uses every frame, read again after each SDO request."""
-        self.sync_id = self.read(0x1005) & 0x7FF
+        self.sync_id = self.read(0x1005) & COB_ID_11_BITS
         self.sync_overflow = self.read(0x1019)
         self.heartbeat_ms = self.read(0x1017)
         self.consumer_ms = self.read(0x1016, 1) & 0xFFFF

@@ -74,10 +74,17 @@ def test_a_29_bit_cob_id_is_named(tmp_path):
         str(err.value)
 
 
-def test_a_dbc_without_the_hosts_sync_is_named(tmp_path):
-    dbc = tmp_path / "nosync.dbc"
+@pytest.mark.parametrize("old, new, words", [
+    ("SYNC", "SYNX", "other.dbc has no frame SYNC"),
+    (" SG_ Counter : 0|8@1+ (1,0) [1|240]", " SG_ Count : 0|8@1+ (1,0) [1|240]",
+     "SYNC must have the signals Counter"),
+    ('130 "RESET_COMMUNICATION"', '130 "RESET_COMM"', "NMT.Command has no value RESET_COMMUNICATION"),
+])
+def test_a_dbc_without_the_hosts_sync_and_nmt_is_named(tmp_path, old, new, words):
+    dbc = tmp_path / "other.dbc"
     text = (ROOT / "drivers" / "bench.dbc").read_text(encoding="latin-1")
-    dbc.write_text(text.replace("SYNC", "SYNX"), encoding="latin-1")
+    assert old in text
+    dbc.write_text(text.replace(old, new), encoding="latin-1")
     m = mapping_with(tmp_path, {"cia402": {"eds": str(ROOT / "drivers" / "dc_load.eds"), "node": 2}})
     data = yaml.safe_load(m.read_text())
     data["dbc"] = str(dbc)
@@ -85,4 +92,4 @@ def test_a_dbc_without_the_hosts_sync_is_named(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_mapping(m)
     text = str(err.value)
-    assert "m.yaml" in text and "dbc" in text and "nosync.dbc has no frame SYNC" in text, text
+    assert "m.yaml" in text and "dbc" in text and words in text and "\n" not in text, text
