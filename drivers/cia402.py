@@ -9,8 +9,9 @@ tick k (:class:`Cia402Link`, called by :class:`Cia402Drivers` inside the host ti
     link.transmit(k, tl, enable, quick_stop)  # RPDO1 (controlword, target torque), SYNC, heartbeat
 
 What replaces the bench protocol's tick echo (docs/design/cia402.md): a synchronous TPDO answers
-the SYNC before it, so a TPDO drained at tick k answers the SYNC sent at k-1; at most one TPDO is
-taken per SYNC sent and none before the first. The SYNC carries the CiA 301 counter (1..240) so
+the SYNC before it, so a TPDO drained at tick k answers the SYNC sent at k-1; one TPDO is taken
+per SYNC sent, in order (a node that stalled answers the SYNCs it queued one by one), and none
+before the first. The SYNC carries the CiA 301 counter (1..240) so
 the node, and a bus recording, can tell which tick each SYNC was.
 
 Bring-up (NMT, SDO configuration) is :mod:`drivers.cia402_bringup`, before the first tick.
@@ -419,7 +420,11 @@ class Cia402Link:
         self.emcy: int = 0                   # the error code of an active EMCY (0: none)
         self.emcy_text = ""
         self._sync_tick: int | None = None   # the last SYNC sent
-        self._unanswered = 0                 # SYNCs sent that no good TPDO has answered yet
+        # SYNCs sent that no good TPDO has answered yet, the oldest first in line; at most the
+        # link timeout + 1 of them, as the bench protocol's echo window (an older answer
+        # would have lost the link anyway)
+        self._unanswered = 0
+        self._window = timeout_ticks + 1
         self._speed_tick: int | None = None
         self.controlword = 0
         self._rpdo_id, self._hb_id, self._sync_id = ids["RPDO1"], ids["HOST_HEARTBEAT"], ids["SYNC"]
@@ -456,16 +461,17 @@ class Cia402Link:
         torque_nm = torque * self.torque_unit
         if abs(torque_nm) > self.torque_bound:
             return Verdict.IMPLAUSIBLE_VALUE
+        answered = self._sync_tick - self._unanswered + 1     # the oldest SYNC not answered
         last = self.si.get("speed")
         if last is not None:
-            n = self._sync_tick - self._speed_tick
+            n = answered - self._speed_tick
             if abs(speed - last) > self.speed_step * (n + 1) + VELOCITY_UNIT_RPM * RPM:
                 return Verdict.IMPLAUSIBLE_VALUE
-        self._unanswered = 0
-        self._speed_tick = self._sync_tick
+        self._unanswered -= 1
+        self._speed_tick = answered
         self.state = state
         self.main_tick = tick
-        self.answered_tick = self._sync_tick
+        self.answered_tick = answered
         self.si.update(speed=speed, torque=torque_nm, statusword=status)
         self._health()
         return Verdict.GOOD
@@ -572,7 +578,7 @@ class Cia402Link:
         out = [_message(self._rpdo_id, self.codec.rpdo_payload(cw, torque)),
                _message(self._sync_id, self._sync_payload(tick % SYNC_OVERFLOW + 1))]
         self._sync_tick = tick
-        self._unanswered = 1
+        self._unanswered = min(self._unanswered + 1, self._window)
         if tick % self.hb_period == 0:
             out.append(_message(self._hb_id, bytes((OPERATIONAL,))))
         return out

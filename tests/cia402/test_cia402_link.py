@@ -95,6 +95,26 @@ def test_a_tpdo_answers_one_sync(mapping):
     assert ln.receive(tpdo(mapping), 1) is Verdict.IMPLAUSIBLE_ECHO    # a second for one SYNC
 
 
+
+def test_a_node_that_stalled_has_its_queued_answers_taken_one_per_sync_in_order(mapping):
+    # CiA 301: a synchronous TPDO (transmission type 1) goes out after each SYNC received, so a
+    # node that stalled sends one per SYNC it queued; the link timeout here is 3 ticks
+    ln = link(mapping)
+    for k in range(3):
+        ln.transmit(k, 0.0, False, False)
+    answered = []
+    for _ in range(3):
+        assert ln.receive(tpdo(mapping), 3) is Verdict.GOOD
+        answered.append(ln.answered_tick)
+    assert answered == [0, 1, 2]
+    assert ln.receive(tpdo(mapping), 3) is Verdict.IMPLAUSIBLE_ECHO    # a fourth for three SYNCs
+    # no more than the link timeout + 1 SYNCs wait for an answer: the older are given up
+    for k in range(3, 10):
+        ln.transmit(k, 0.0, False, False)
+    assert [ln.receive(tpdo(mapping), 10) for _ in range(5)] == [Verdict.GOOD] * 4 + \
+        [Verdict.IMPLAUSIBLE_ECHO]
+    assert ln.answered_tick == 9
+
 def test_tpdo_rejections(mapping):
     ln = link(mapping, torque_bound=5.0, speed_step=0.1)
     ln.transmit(0, 0.0, False, False)

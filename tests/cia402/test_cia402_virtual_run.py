@@ -7,6 +7,7 @@ emulator thread shares the interpreter with the host's)."""
 from __future__ import annotations
 
 import threading
+import time
 
 import can
 import pytest
@@ -47,6 +48,10 @@ def test_a_run_on_a_bus_brings_the_node_up_and_ends_safe(mapping, short_cycle, t
         host = HostTick(s.settings, s.plant, s.cycle, s.scenario)
         (tmp_path / "run").mkdir()
         result = HostRuntime(host, host_bus, tmp_path / "run", realtime=False).run()
+        # the node's thread may still be taking the last SYNCs off its queue (a busy machine)
+        deadline = time.monotonic() + 5.0
+        while emu.cia402.syncs < result.counts.ticks - 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
     finally:
         stop.set()
         t.join(5)
