@@ -8,7 +8,7 @@ the hooks ``on_command``, ``on_estop``, ``on_bench_ctrl`` (override them, or rea
 (each frame every ``CycleTicks`` ticks, every tick when the DBC gives none), each with this
 node's own counters and CRCs.
 
-Frames are read and built by a driver mapping (:mod:`drivers.mapping`, the bench DBC's own by
+Frames are read and built by a driver mapping (:mod:`enps_drivers.mapping`, the bench DBC's own by
 default), the same file the host drives the bench through: the node speaks whatever protocol
 the host speaks. A command spread over several frames is complete when the last of them (in
 the mapping's order, which is the host's sending order) arrives; the others keep their last
@@ -16,7 +16,7 @@ good values, as a controller keeps its last setpoint. Without a tick in the comm
 counts the commands itself (for the frames' periods). VERSION_REQ and BENCH_CTRL are the bench
 protocol's bring-up and test frames, served when the DBC has them.
 
-Values are SI; the DBC's units come from its unit strings (:mod:`drivers.si`).
+Values are SI; the DBC's units come from its unit strings (:mod:`enps_drivers.si`).
 """
 
 from __future__ import annotations
@@ -26,10 +26,10 @@ from typing import Mapping
 
 import can
 
-from drivers.codec import Codec, Values
-from drivers.faults import CONTROL_FRAME
-from drivers.mapping import DIMENSIONLESS, DriverMapping, load_mapping
-from drivers.node import Node
+from enps_drivers.codec import Codec, Values
+from enps_drivers.faults import CONTROL_FRAME
+from enps_drivers.mapping import DIMENSIONLESS, DriverMapping, load_mapping
+from enps_drivers.node import Node
 
 VERSION_QUERY = "VERSION_REQ"
 VERSION_ANSWERS = ("DRIVE_VERSION", "LOAD_VERSION")
@@ -98,7 +98,7 @@ class BenchNode(Node):
 
     def _frame_plan(self, frame: str) -> tuple:
         """What fills ``frame``: its mapped signals, and the tick echo wherever a controller's
-        frame has a signal of its echo's name (the host checks them all, drivers.host)."""
+        frame has a signal of its echo's name (the host checks them all, enps_drivers.host)."""
         plan = []
         for section in ("drive", "load"):
             bindings = getattr(self.mapping, section)

@@ -25,7 +25,7 @@ from typing import Iterable
 
 import can
 
-from drivers.errors import BusError
+from enps_drivers.errors import BusError
 
 STANDARD_MASK = 0x7FF
 

@@ -20,10 +20,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from drivers.errors import ConfigError
+from enps_drivers.errors import ConfigError
 
 if TYPE_CHECKING:
-    from drivers.dbc import FrameSpec, Protocol
+    from enps_drivers.dbc import FrameSpec, Protocol
 
 DEFAULT_LIMIT = 0.7
 
@@ -67,11 +67,11 @@ def mapping_schedule(mapping) -> tuple[tuple[FrameSpec, int], ...]:
 def bus_load(rate_hz: float, bitrate: int | None = None,
              protocol: Protocol | None = None, mapping=None) -> BusLoad:
     """Worst-case load of the cyclic frames at host rate ``rate_hz`` (bitrate: DBC default),
-    or of what a run on ``mapping`` (drivers.mapping.DriverMapping) sends."""
+    or of what a run on ``mapping`` (enps_drivers.mapping.DriverMapping) sends."""
     if mapping is not None:
         protocol = mapping.protocol
     if protocol is None:  # cantools (and python-can) load only when a load is computed
-        from drivers.dbc import load_protocol
+        from enps_drivers.dbc import load_protocol
         protocol = load_protocol()
     bitrate = bitrate if bitrate is not None else protocol.baudrate
     if not rate_hz > 0:
@@ -82,7 +82,7 @@ def bus_load(rate_hz: float, bitrate: int | None = None,
         tuple((f, f.cycle_ticks) for f in protocol.frames if f.cyclic)
     frames = tuple((f.name, frame_bits(f.dlc, f.extended), period) for f, period in schedule)
     if mapping is not None and getattr(mapping, "cia402", None) is not None:
-        from drivers.cia402 import cyclic_frames       # the CiA 402 load's (canopen reads its EDS)
+        from enps_drivers.cia402 import cyclic_frames       # the CiA 402 load's (canopen reads its EDS)
         frames += tuple((name, frame_bits(dlc), period)
                         for name, dlc, period in cyclic_frames(mapping.cia402, 1.0 / rate_hz))
     per_tick = sum(bits / period for _, bits, period in frames)

@@ -14,7 +14,7 @@ per SYNC sent, in order (a node that stalled answers the SYNCs it queued one by 
 before the first. The SYNC carries the CiA 301 counter (1..240) so
 the node, and a bus recording, can tell which tick each SYNC was.
 
-Bring-up (NMT, SDO configuration) is :mod:`drivers.cia402_bringup`, before the first tick.
+Bring-up (NMT, SDO configuration) is :mod:`enps_drivers.cia402_bringup`, before the first tick.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ from typing import Mapping
 
 import can
 
-from drivers.codec import EncodeError, FrameCodec
-from drivers.dbc import Protocol
-from drivers.receiver import Verdict
+from enps_drivers.codec import EncodeError, FrameCodec
+from enps_drivers.dbc import Protocol
+from enps_drivers.receiver import Verdict
 
 # The link's frames: the node's own COB-IDs from its EDS (Cia402Config.cob_ids), the host's
 # SYNC and NMT from the mapping's DBC (CiA 301's default SYNC ID is HOST_CMD's: the DBC's SYNC
@@ -251,8 +251,8 @@ def load_cia402(mapping_path: Path, data, eds_path: str | Path | None = None,
     ``eds_path``: where the EDS is when not where the ``eds`` key says (a run's manifest);
     ``protocol``: the mapping's DBC (the bench DBC by default), which has the host's SYNC and
     NMT and must have no frame on the node's COB-IDs."""
-    from drivers.dbc import load_protocol
-    from drivers.errors import ConfigError
+    from enps_drivers.dbc import load_protocol
+    from enps_drivers.errors import ConfigError
     key = "load.cia402"
     if not isinstance(data, Mapping):
         raise ConfigError(mapping_path, key, "expected {eds: FILE, node: N}")
@@ -545,7 +545,7 @@ class Cia402Link:
             if self.state is not None else ""
 
     def snapshot(self, cls, tick: int):
-        from drivers.host import Link
+        from enps_drivers.host import Link
         age = self.age(tick)
         ages = {f: (tick - self.ticks[f]) if f in self.ticks else None for f in self.frames}
         link = Link.NEVER_SEEN if age is None else \
@@ -586,15 +586,15 @@ class Cia402Link:
 
 class Cia402Drivers:
     """The host's drivers with the DC load on CiA 402: the drive stays on the bench protocol
-    (:class:`drivers.host.HostDrivers` with the mapping's drive section), the load is a
+    (:class:`enps_drivers.host.HostDrivers` with the mapping's drive section), the load is a
     :class:`Cia402Link`. The host tick calls it as it calls ``HostDrivers``; ``link_frames``
     gives the CANopen frames after the bench protocol's. Every frame received counts for the
     host receipt, whatever its protocol."""
 
     def __init__(self, mapping, config: Cia402Config, dt: float, timeout_ticks: int,
                  answers_only: bool = True, plausibility: tuple = ()):
-        from drivers.host import HostDrivers
-        from drivers.plausibility import Bound, Proportional, Step
+        from enps_drivers.host import HostDrivers
+        from enps_drivers.plausibility import Bound, Proportional, Step
         drive_rules = tuple(r for r in plausibility if r.value.startswith("drive."))
         self.bench = HostDrivers(replace(mapping, load=()), timeout_ticks=timeout_ticks,
                                  answers_only=answers_only, plausibility=drive_rules)
@@ -663,7 +663,7 @@ class Cia402Drivers:
         return self.link.transmit(tick, self._tl, self._enable, quick)
 
     def feedback(self, tick: int):
-        from drivers.host import Feedback, LoadFeedback
+        from enps_drivers.host import Feedback, LoadFeedback
         fb = self.bench.feedback(tick)
         return Feedback(drive=fb.drive, load=self.link.snapshot(LoadFeedback, tick),
                         counts=fb.counts)

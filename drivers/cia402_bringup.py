@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import hashlib
 
-from drivers.errors import BusError
+from enps_drivers.errors import BusError
 
-from drivers.cia402 import CST_MODE, HOST_NODE_ID, SYNC_OVERFLOW, Cia402Config
+from enps_drivers.cia402 import CST_MODE, HOST_NODE_ID, SYNC_OVERFLOW, Cia402Config
 
 
 class BringupError(BusError):

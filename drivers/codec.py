@@ -1,6 +1,6 @@
 """Encode and decode frames by the DBC: cantools for reference, a compiled fast path for the tick.
 
-:class:`FrameCodec` is built once per frame from its :class:`~drivers.dbc.FrameSpec`. Its fast
+:class:`FrameCodec` is built once per frame from its :class:`~enps_drivers.dbc.FrameSpec`. Its fast
 path is Python source generated at start-up from the DBC signals (start bit, length, sign,
 scale, offset, range) and compiled, so the per-tick work is a handful of integer operations on
 one 64-bit word; tests prove it byte-identical to cantools over every signal's whole range.
@@ -10,7 +10,7 @@ cantools for both directions.
 Encoding is strict: a missing signal, a non-number, NaN or a value outside the DBC min/max raises
 :class:`EncodeError` naming the frame, the signal, the limit and the value, so a bad value never
 reaches the bench. On an E2E-protected frame the caller gives ``Counter`` and the codec computes
-``CRC`` (see :mod:`drivers.e2e`).
+``CRC`` (see :mod:`enps_drivers.e2e`).
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 from typing import Any, Callable, Mapping
 
-from drivers.errors import ProtocolError
+from enps_drivers.errors import ProtocolError
 
-from drivers import e2e
-from drivers.dbc import CRC_SIGNAL, FrameSpec, Protocol, SignalSpec, load_protocol
+from enps_drivers import e2e
+from enps_drivers.dbc import CRC_SIGNAL, FrameSpec, Protocol, SignalSpec, load_protocol
 
 Values = dict[str, float]
 

@@ -24,7 +24,7 @@ from typing import Mapping
 
 import cantools
 
-from drivers.errors import ProtocolError
+from enps_drivers.errors import ProtocolError
 
 BENCH_DBC = Path(__file__).with_name("bench.dbc")
 CRC_SIGNAL = "CRC"

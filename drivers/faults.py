@@ -34,10 +34,10 @@ from dataclasses import dataclass
 
 import can
 
-from drivers.errors import ProtocolError
+from enps_drivers.errors import ProtocolError
 
-from drivers.codec import Codec, FrameCodec
-from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, SignalSpec, load_protocol
+from enps_drivers.codec import Codec, FrameCodec
+from enps_drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, SignalSpec, load_protocol
 
 CONTROL_FRAME = "BENCH_CTRL"
 NONE = "NONE"
@@ -165,7 +165,7 @@ class FeedbackFaults:
 
     # -- arming ------------------------------------------------------------------------------
     def apply_control(self, ctrl, tick: int) -> None:
-        """Arm or clear from a decoded BENCH_CTRL (:class:`drivers.bench_node.BenchControl`).
+        """Arm or clear from a decoded BENCH_CTRL (:class:`enps_drivers.bench_node.BenchControl`).
 
         :raises ValueError: a CommFault or CommTarget code the DBC's value table does not name
         """

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import can
 
-from drivers.codec import Codec
-from drivers.dbc import Protocol, load_protocol
-from drivers.node import Node
+from enps_drivers.codec import Codec
+from enps_drivers.dbc import Protocol, load_protocol
+from enps_drivers.node import Node
 
 
 class Harness(Node):

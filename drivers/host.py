@@ -9,7 +9,7 @@ The host tick calls, once per tick k::
     rcpt = host.receipt(k)                       # sent right after the command (None: not mapped)
 
 Domain values are SI (rad/s, N·m, A, V); the conversion to the DBC's units is driven by the DBC
-unit strings (:mod:`drivers.si`) through a :class:`~drivers.mapping.DriverMapping` (the bench's
+unit strings (:mod:`enps_drivers.si`) through a :class:`~enps_drivers.mapping.DriverMapping` (the bench's
 own by default, another bench's from a YAML file). A controller is ``LOST`` when the last good
 frame of its main (fastest) feedback frame is older than ``timeout_ticks`` × that frame's period.
 """
@@ -24,13 +24,13 @@ from typing import Mapping
 
 import can
 
-from drivers.errors import ProtocolError
+from enps_drivers.errors import ProtocolError
 
-from drivers.codec import Codec, Values
-from drivers.mapping import DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping, load_mapping
-from drivers.node import Node
-from drivers.plausibility import Bound, Compiled, Proportional, Rule, Step
-from drivers.receiver import CommandWindow, Verdict
+from enps_drivers.codec import Codec, Values
+from enps_drivers.mapping import DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping, load_mapping
+from enps_drivers.node import Node
+from enps_drivers.plausibility import Bound, Compiled, Proportional, Rule, Step
+from enps_drivers.receiver import CommandWindow, Verdict
 
 DEFAULT_TIMEOUT_TICKS = 3
 # SocketCAN can_id flags (linux/can.h), part of what HOST_RECEIPT.LastDigest covers
@@ -194,7 +194,7 @@ class HostDrivers(Node):
     :param answers_only: take no feedback before this host's first command (the host tick's
         case: what it drains before its first command cannot answer it). False (the default)
         checks the answers only from the first command on, so a test can feed feedback alone.
-    :param plausibility: what the bench can report (:mod:`drivers.plausibility`, SI, values
+    :param plausibility: what the bench can report (:mod:`enps_drivers.plausibility`, SI, values
         named ``"drive.speed"``...); a frame breaking a rule is dropped as IMPLAUSIBLE_VALUE
     """
 
@@ -235,7 +235,7 @@ class HostDrivers(Node):
 
     def _compile(self, rules: tuple[Rule, ...]) -> dict[str, Compiled]:
         """The rules on the DBC signals of each frame, in DBC units, the wire's resolution
-        added (drivers.plausibility)."""
+        added (enps_drivers.plausibility)."""
         per_frame: dict[str, tuple[list, list, list]] = {}
 
         feedback = {"drive": self.mapping.drive, "load": self.mapping.load}
@@ -272,7 +272,7 @@ class HostDrivers(Node):
 
     def _answers_plausible(self, timeout_ticks: int, answers_only: bool) -> None:
         """Feedback echoing the command tick is taken only as an answer to a command this host
-        sent within the link timeout (drivers.receiver, rules 7 and 9). A controller's frames
+        sent within the link timeout (enps_drivers.receiver, rules 7 and 9). A controller's frames
         carry the echo under the name its mapped echo has."""
         tick = next((b for b in self.mapping.command if b.domain == "tick"), None)
         self._tick_modulus = tick.modulus if tick is not None else None
@@ -342,7 +342,7 @@ class HostDrivers(Node):
                          load_enable: bool, ftc_enable: bool) -> list[tuple[int, bytes]]:
         """Every command frame of this tick as ``(arbitration_id, payload)``, counters and CRC set.
 
-        :raises drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
+        :raises enps_drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
         """
         args = (tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)
         payloads = [self._encode(plan, args) for plan in self._plans]
@@ -365,7 +365,7 @@ class HostDrivers(Node):
         """Every command frame of tick ``tick``, in the mapping's order (one for the bench's
         own HOST_CMD), counters and CRC filled.
 
-        :raises drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
+        :raises enps_drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
         """
         if self._single is not None:
             return [self.command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)]
@@ -378,7 +378,7 @@ class HostDrivers(Node):
                 load_enable: bool, ftc_enable: bool) -> can.Message:
         """The HOST_CMD of tick ``tick`` (speed_ref rad/s, tl N·m), counter and CRC filled.
 
-        :raises drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
+        :raises enps_drivers.codec.EncodeError: a value is NaN or outside the DBC range (not sent)
         """
         if self._single is None:
             raise ProtocolError(None, "this mapping spreads the command over several frames: "
@@ -388,7 +388,7 @@ class HostDrivers(Node):
         return msg
 
     def link_frames(self, tick: int) -> list[can.Message]:
-        """Frames of another protocol after the command (drivers.cia402): none here."""
+        """Frames of another protocol after the command (enps_drivers.cia402): none here."""
         return []
 
     def estops(self, reason: str | int = "UNSPECIFIED") -> list[can.Message]:

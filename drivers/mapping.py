@@ -2,7 +2,7 @@
 
 The host drivers only know domain values (speed reference in rad/s, TL in N·m, enable bits,
 feedback speed, torque, currents, states). A mapping file binds each to ``FRAME.Signal`` of a
-DBC; :mod:`drivers.si` converts by the signal's unit string. The bench's own mapping is
+DBC; :mod:`enps_drivers.si` converts by the signal's unit string. The bench's own mapping is
 ``drivers/bench_mapping.yaml``; a bench whose firmware has its own frames needs only its DBC and
 a mapping file of the same shape (example: ``tests/drivers/data/``)::
 
@@ -31,11 +31,11 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from drivers.yamlfile import load_yaml
-from drivers.errors import ConfigError, ProtocolError
+from enps_drivers.yamlfile import load_yaml
+from enps_drivers.errors import ConfigError, ProtocolError
 
-from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, load_protocol
-from drivers.si import si_factor
+from enps_drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, load_protocol
+from enps_drivers.si import si_factor
 
 BENCH_MAPPING = Path(__file__).with_name("bench_mapping.yaml")
 
@@ -73,7 +73,7 @@ class DriverMapping:
     load: tuple[Binding, ...]
     estop: tuple[Binding, ...]
     receipt: tuple[Binding, ...] = ()
-    cia402: Any = None                # drivers.cia402.Cia402Config: the load is a CiA 402 node
+    cia402: Any = None                # enps_drivers.cia402.Cia402Config: the load is a CiA 402 node
 
     @property
     def command_frames(self) -> tuple[str, ...]:
@@ -116,7 +116,7 @@ def load_mapping(path: str | Path | None = None, dbc: str | Path | None = None,
             if len(entries) > 1:
                 raise ConfigError(path, "load", "a CiA 402 load has no DBC signals: cia402 "
                                                 "alone")
-            from drivers.cia402 import load_cia402
+            from enps_drivers.cia402 import load_cia402
             cia402 = load_cia402(path, entries["cia402"], eds, protocol)
             entries = {}
         bindings = []

@@ -1,9 +1,9 @@
 """A CAN node without I/O: the frame rules (reception classes, counters, CRC) written once.
 
 :class:`Node` is the template both ends of the link share. ``receive`` classifies a frame with
-:class:`~drivers.receiver.Receiver` and hands only good frames to the hook ``_on_good``; ``_frame``
+:class:`~enps_drivers.receiver.Receiver` and hands only good frames to the hook ``_on_good``; ``_frame``
 encodes an outgoing frame with this node's own alive counter and the E2E CRC. Subclasses
-(:class:`drivers.host.HostDrivers`, :class:`drivers.bench_node.BenchNode`) say what the values
+(:class:`enps_drivers.host.HostDrivers`, :class:`enps_drivers.bench_node.BenchNode`) say what the values
 mean. Nothing here reads a clock or touches a bus: time is the tick index the caller passes.
 """
 
@@ -13,10 +13,10 @@ from typing import Iterable, Mapping
 
 import can
 
-from drivers.codec import Codec, Values
-from drivers.dbc import COUNTER_SIGNAL
-from drivers.e2e import next_counter
-from drivers.receiver import Receiver, Reception, Verdict
+from enps_drivers.codec import Codec, Values
+from enps_drivers.dbc import COUNTER_SIGNAL
+from enps_drivers.e2e import next_counter
+from enps_drivers.receiver import Receiver, Reception, Verdict
 
 
 class Node:
@@ -71,7 +71,7 @@ class Node:
                 divisors: Mapping[str, float] | None = None):
         """``send(*values) -> can.Message``: :meth:`_frame` of ``name`` for values given
         positionally in ``order`` (every input signal but the counter; ``divisors`` as in
-        :meth:`drivers.codec.FrameCodec.packer`), built once for a frame sent every tick."""
+        :meth:`enps_drivers.codec.FrameCodec.packer`), built once for a frame sent every tick."""
         entry = self._tx[name]
         fc, _, modulus = entry
         frame_id, message = fc.frame_id, can.Message

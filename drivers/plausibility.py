@@ -5,9 +5,9 @@ babbling node at full bus load sends thousands a second. What a controller repor
 bounded by its machine's physics, and a random payload rarely is: the shaft speed cannot change
 faster than the torques over the inertia allow, a winding does not heat by degrees in a
 millisecond, a DC machine's torque is kΦ times its current. The rules below say so, in SI and in
-the domain names of :mod:`drivers.mapping` (``"drive.speed"``, ``"load.i_a"``); the host derives
+the domain names of :mod:`enps_drivers.mapping` (``"drive.speed"``, ``"load.i_a"``); the host derives
 their numbers from the bench profile (drivers know no physics), and
-:class:`drivers.host.HostDrivers` compiles them onto the DBC signals, adding the wire's
+:class:`enps_drivers.host.HostDrivers` compiles them onto the DBC signals, adding the wire's
 resolution, so that a value the bench can report is never refused for its quantisation:
 
 - :class:`Bound` ``|v| <= limit``                          (+ half a step of the signal)
@@ -18,7 +18,7 @@ resolution, so that a value the bench can report is never refused for its quanti
 - :class:`Proportional` ``|v - gain * of| <= tol``        (+ one step of each), both values of
   the same frame
 
-A frame breaking one is ``IMPLAUSIBLE_VALUE`` (drivers.receiver); like an implausible echo, it
+A frame breaking one is ``IMPLAUSIBLE_VALUE`` (enps_drivers.receiver); like an implausible echo, it
 is not believed to come from the controller and leaves the counter reference alone.
 """
 

@@ -11,7 +11,7 @@ Order of the checks (the first that fails names the class):
 7. answers (frames with a tick echo, once this node has sent a command): the echo names no
    command sent in the last ``window + 1`` ticks, or, for a frame sent every P-th tick, a
    command whose tick is not a multiple of P                      → ``IMPLAUSIBLE_ECHO``
-8. values the bench cannot report (:mod:`drivers.plausibility`, where the node has rules)
+8. values the bench cannot report (:mod:`enps_drivers.plausibility`, where the node has rules)
                                                            → ``IMPLAUSIBLE_VALUE``
 9. cyclic protected frames: counter equal to the last one  → ``REPEATED_COUNTER``;
    counter further than the next one                       → ``SKIPPED_COUNTER`` (``lost`` = gap)
@@ -36,7 +36,7 @@ unanswered. Rules 7 and 8 come before the counter check and leave the counter re
 (the frame is not believed to come from the controller; a CRC passed by chance must not
 desynchronise the real stream); rule 10 comes after it, so a duplicated or reordered frame
 keeps its counter class. What was sent is :class:`CommandWindow`, kept by the sender
-(``drivers.host.HostDrivers``): the rule depends only on the node's own commands, never on a
+(``enps_drivers.host.HostDrivers``): the rule depends only on the node's own commands, never on a
 clock, so a replay of a recording classifies alike.
 """
 
@@ -46,9 +46,9 @@ import enum
 from collections import Counter
 from typing import Iterable, NamedTuple
 
-from drivers.codec import Codec, Values
-from drivers.dbc import COUNTER_SIGNAL
-from drivers.plausibility import Compiled, plausible
+from enps_drivers.codec import Codec, Values
+from enps_drivers.dbc import COUNTER_SIGNAL
+from enps_drivers.plausibility import Compiled, plausible
 
 
 class Verdict(enum.Enum):
@@ -193,7 +193,7 @@ class Receiver:
             stream.every = (tick_modulus, period)
 
     def check_values(self, name: str, rules: Compiled) -> None:
-        """Frames ``name`` must keep ``rules`` (rule 8; :mod:`drivers.plausibility`)."""
+        """Frames ``name`` must keep ``rules`` (rule 8; :mod:`enps_drivers.plausibility`)."""
         self._streams[self.codec[name].frame_id].rules = rules
 
     def classify(self, msg, tick: int) -> Reception:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from drivers.errors import ProtocolError
+from enps_drivers.errors import ProtocolError
 
 _RAD_S_PER_RPM = 2.0 * math.pi / 60.0   # one revolution a minute
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from drivers.errors import ConfigError
+from enps_drivers.errors import ConfigError
 
 
 class _DuplicateKey(yaml.YAMLError):

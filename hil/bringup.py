@@ -16,10 +16,10 @@ from dataclasses import asdict, dataclass, field
 
 import can
 
-from drivers.codec import Codec
-from drivers.dbc import load_protocol, protocol_number
-from drivers.node import Node
-from drivers.receiver import Verdict
+from enps_drivers.codec import Codec
+from enps_drivers.dbc import load_protocol, protocol_number
+from enps_drivers.node import Node
+from enps_drivers.receiver import Verdict
 
 # node → (its answer to every HOST_CMD, its answer to VERSION_REQ)
 CONTROLLERS = {"DRIVE": ("DRIVE_FB", "DRIVE_VERSION"), "LOAD": ("LOAD_FB", "LOAD_VERSION")}

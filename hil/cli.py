@@ -173,7 +173,7 @@ PYTHON_CAN_CONFIG = ("python-can's configuration alone (the [default] section of
 def add_bus_arguments(parser: argparse.ArgumentParser, omitted: str = PYTHON_CAN_CONFIG) -> None:
     """The bus options of every command that opens one, as python-can's own tools (can.logger,
     can.viewer) spell them, and the ``--bus`` shorthand; ``omitted`` says what the command does
-    when none is given. Read back with :func:`bus_from_args` (drivers.bus builds the bus)."""
+    when none is given. Read back with :func:`bus_from_args` (enps_drivers.bus builds the bus)."""
     g = parser.add_argument_group(
         "bus", f"python-can's options (as can.logger takes them), or --bus as their shorthand; "
                f"what they leave out comes from python-can's configuration. None given: {omitted}.")
@@ -184,7 +184,7 @@ def add_bus_arguments(parser: argparse.ArgumentParser, omitted: str = PYTHON_CAN
     g.add_argument("-i", "--interface", metavar="INTERFACE",
                    help="python-can interface: socketcan, pcan, kvaser, vector, slcan, virtual, …")
     g.add_argument("-c", "--channel", metavar="CHANNEL", help="e.g. can0, vcan0, PCAN_USBBUS1, /dev/ttyACM0")
-    # the range of drivers.bus.BITRATE_RANGE (not imported: it would import python-can)
+    # the range of enps_drivers.bus.BITRATE_RANGE (not imported: it would import python-can)
     g.add_argument("-b", "--bitrate", type=number(int, ge=1_000, le=1_000_000), metavar="BITRATE",
                    help="bit rate, bit/s (classic CAN and CAN FD's arbitration phase: 1 Mbit/s at most)")
     # CAN FD's data phase: SIC transceivers run 8 Mbit/s and a few adapters offer more
@@ -207,9 +207,9 @@ def _bus_kwarg(text: str) -> tuple[str, int | float | bool | str]:
 
 
 def bus_from_args(args):
-    """The drivers.bus.BusConfig the options of :func:`add_bus_arguments` give (BusError, exit
+    """The enps_drivers.bus.BusConfig the options of :func:`add_bus_arguments` give (BusError, exit
     2, when two of them give the same thing)."""
-    from drivers.bus import bus_config
+    from enps_drivers.bus import bus_config
     return bus_config(args.bus, interface=args.interface, channel=args.channel,
                       bitrate=args.bitrate, data_bitrate=args.data_bitrate, fd=args.fd,
                       bus_kwargs=dict(args.bus_kwargs or ()))
@@ -217,7 +217,7 @@ def bus_from_args(args):
 
 def bus_argv(settings: dict) -> list[str]:
     """The options of :func:`add_bus_arguments` that open the bus ``settings`` (a dict of
-    drivers.bus.bus_settings) in another ``hil`` process."""
+    enps_drivers.bus.bus_settings) in another ``hil`` process."""
     names = {"interface": "-i", "channel": "-c", "bitrate": "-b", "data_bitrate": "--data-bitrate"}
     argv, extra = [], []
     for key, value in settings.items():

@@ -7,7 +7,7 @@ raise :class:`~hil.errors.ConfigError` naming the file and the dotted key. Every
 lower and an upper bound (tests/test_config.py walks the profiles to hold it), so no value can
 overflow a computation, allocate without limit or switch a safety check off by being huge.
 :func:`check_number` is the same check for one value; the command line's bounded-number type
-(hil.cli.number) uses it. :func:`load_yaml` (from drivers.yamlfile) refuses a key given twice.
+(hil.cli.number) uses it. :func:`load_yaml` (from enps_drivers.yamlfile) refuses a key given twice.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping, TypeVar
 
 
-from drivers.yamlfile import load_yaml  # noqa: F401 (re-exported: the profiles read YAML through here)
+from enps_drivers.yamlfile import load_yaml  # noqa: F401 (re-exported: the profiles read YAML through here)
 from hil.errors import ConfigError
 
 T = TypeVar("T")

@@ -11,10 +11,10 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from drivers.busload import frame_bits
-from drivers.codec import Codec
-from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, load_protocol
-from drivers.receiver import Receiver, Verdict
+from enps_drivers.busload import frame_bits
+from enps_drivers.codec import Codec
+from enps_drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL, Protocol, load_protocol
+from enps_drivers.receiver import Receiver, Verdict
 
 RATE_WINDOW_S = 1.0
 CAN_EFF_FLAG = 0x80000000       # python-can's filters: the extended-ID bit, as SocketCAN's

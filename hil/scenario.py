@@ -124,7 +124,7 @@ NO_FAULTS = Scenario("healthy", "no faults", ())
 
 def comm_faults() -> tuple[str, ...]:
     """The comm-fault names the bench protocol knows (BENCH_CTRL's CommFault value table)."""
-    from drivers.dbc import load_protocol
+    from enps_drivers.dbc import load_protocol
 
     choices = load_protocol().frame("BENCH_CTRL").signal("CommFault").choices
     return tuple(str(v).lower() for _, v in sorted(choices.items()))

@@ -6,9 +6,9 @@ import math
 
 import can
 
-from drivers.codec import Codec
-from drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL
-from drivers.node import Node
+from enps_drivers.codec import Codec
+from enps_drivers.dbc import COUNTER_SIGNAL, CRC_SIGNAL
+from enps_drivers.node import Node
 from hil.errors import ProtocolError
 
 

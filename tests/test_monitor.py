@@ -3,8 +3,8 @@ frame lengths (Davis et al. 2007 worst case, 135 bits for an 8-byte standard fra
 
 import can
 
-from drivers.bench_node import BenchNode
-from drivers.host import HostDrivers
+from enps_drivers.bench_node import BenchNode
+from enps_drivers.host import HostDrivers
 from hil.monitor import TrafficView
 
 
@@ -40,7 +40,7 @@ from pathlib import Path  # noqa: E402
 import cantools  # noqa: E402
 import pytest  # noqa: E402
 
-from drivers.dbc import BENCH_DBC, load_protocol  # noqa: E402
+from enps_drivers.dbc import BENCH_DBC, load_protocol  # noqa: E402
 from hil.cli import main  # noqa: E402
 from hil.monitor import parse_filter  # noqa: E402
 

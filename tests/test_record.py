@@ -5,7 +5,7 @@ writer was never closed (a kill -9 after a flush)."""
 import can
 import pytest
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.errors import ConfigError
 from hil.record import FRAME_FORMATS, FrameRecorder
 

@@ -4,7 +4,7 @@ host's (docs/design/cia402.md).
 :class:`Cia402Node` is canopen's ``LocalNode`` on that EDS (its object dictionary, its SDO server
 for the host's bring-up configuration, its NMT state) driven frame by frame, with no thread: the
 network it is associated with only collects what it sends. The node's own cyclic behaviour is
-here: the CiA 402 state machine (drivers.cia402.transition), RPDO1 applied and TPDO1 sent at each
+here: the CiA 402 state machine (enps_drivers.cia402.transition), RPDO1 applied and TPDO1 sent at each
 SYNC, an EMCY on a fault, its heartbeat every 0x1017 ms of its own ticks, and the host's
 heartbeat watched against 0x1016.
 
@@ -19,10 +19,10 @@ import struct
 
 import can
 
-from drivers.cia402 import (BOOT_UP, CANOPEN_FRAMES, COB_ID_11_BITS, CST_MODE, OPERATIONAL,
+from enps_drivers.cia402 import (BOOT_UP, CANOPEN_FRAMES, COB_ID_11_BITS, CST_MODE, OPERATIONAL,
                             PRE_OPERATIONAL, RPM, STOPPED, VELOCITY_UNIT_RPM, Cia402Config,
                             PdoCodec, State, statusword_of, transition)
-from drivers.codec import FrameCodec
+from enps_drivers.codec import FrameCodec
 from hil.bench.emulator import Emulator
 from hil.bench.model import BenchCommand
 

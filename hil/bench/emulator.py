@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 
 import can
 
-from drivers.bench_node import BenchControl, BenchNode, HostCommand
-from drivers.codec import EncodeError
-from drivers.dbc import protocol_number
-from drivers.faults import FeedbackFaults
-from drivers.mapping import DriverMapping
-from drivers.receiver import Verdict
+from enps_drivers.bench_node import BenchControl, BenchNode, HostCommand
+from enps_drivers.codec import EncodeError
+from enps_drivers.dbc import protocol_number
+from enps_drivers.faults import FeedbackFaults
+from enps_drivers.mapping import DriverMapping
+from enps_drivers.receiver import Verdict
 from hil.bench.model import BenchCommand, BenchFeedback, BenchModel, build_frozen
 from hil.bench.profile import BenchParams
 from hil.config import build

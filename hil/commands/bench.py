@@ -57,9 +57,9 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from drivers.bus import bus_settings, describe, open_bus
-    from drivers.dbc import load_protocol
-    from drivers.mapping import load_mapping
+    from enps_drivers.bus import bus_settings, describe, open_bus
+    from enps_drivers.dbc import load_protocol
+    from enps_drivers.mapping import load_mapping
     from hil.bench.cia402_node import emulator_for, node_receive_ids
     from hil.bench.process import serve
     from hil.bench.profile import load_bench

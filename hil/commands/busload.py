@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from drivers.busload import DEFAULT_LIMIT, check_bus_load
+from enps_drivers.busload import DEFAULT_LIMIT, check_bus_load
 from hil.cli import add_mapping_argument, load_fraction, number
 from hil.errors import ConfigError
 from hil.host.config import HostFile
@@ -29,8 +29,8 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from drivers.dbc import load_protocol
-    from drivers.mapping import load_mapping
+    from enps_drivers.dbc import load_protocol
+    from enps_drivers.mapping import load_mapping
     mapping = load_mapping(args.mapping) if args.mapping else None
     rate = args.rate if args.rate is not None else \
         (mapping.protocol if mapping else load_protocol()).nominal_tick_rate

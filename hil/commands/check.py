@@ -34,7 +34,7 @@ def _host_file():
 
 
 def run(args) -> int:
-    from drivers.bus import bus_settings, describe, open_bus
+    from enps_drivers.bus import bus_settings, describe, open_bus
     from hil.bringup import Line, Report, check
     from hil.errors import BusError
     from hil.host.config import load_host_file

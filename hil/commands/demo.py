@@ -38,7 +38,7 @@ def run(args) -> int:
     from hil.rundir import run_folder
     from hil.session.config import open_session
 
-    from drivers.bus import bus_settings
+    from enps_drivers.bus import bus_settings
 
     bus_cfg = bus_from_args(args)
     bus = None if bus_cfg.empty else bus_settings(bus_cfg)

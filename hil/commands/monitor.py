@@ -67,8 +67,8 @@ def run(args) -> int:
     from rich.console import Console
     from rich.live import Live
 
-    from drivers.bus import bus_settings, open_bus
-    from drivers.mapping import load_mapping
+    from enps_drivers.bus import bus_settings, open_bus
+    from enps_drivers.mapping import load_mapping
     from hil.errors import ConfigError
     from hil.monitor import TrafficView, parse_filter
 

@@ -167,7 +167,7 @@ def run_check(args) -> int:
 
 
 def _selection(args):
-    from drivers.dbc import load_protocol
+    from enps_drivers.dbc import load_protocol
     from hil.replay.select import Selection, parse_ids, parse_remap, parse_window, sender_ids
     protocol = load_protocol()
     sel = Selection(remap=parse_remap(args.remap))
@@ -183,7 +183,7 @@ def _selection(args):
 
 
 def run_play(args) -> int:
-    from drivers.bus import bus_settings, open_bus
+    from enps_drivers.bus import bus_settings, open_bus
     from hil.cli import bus_from_args
     from hil.errors import ConfigError
     from hil.host.rt import release, request_realtime
@@ -211,7 +211,7 @@ def run_play(args) -> int:
 
 
 def run_live(args) -> int:
-    from drivers.bus import open_bus
+    from enps_drivers.bus import open_bus
     from hil.cli import bus_from_args
     from hil.errors import ConfigError
     from hil.replay.pacer import Pacer

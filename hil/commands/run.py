@@ -39,7 +39,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     # imported here, not at the top: `hil run --help` should not pay for them (python-can, numpy)
-    from drivers.bus import bus_settings, describe, open_bus
+    from enps_drivers.bus import bus_settings, describe, open_bus
     from hil.host.tick import host_drivers
     from hil.report import write_report
     from hil.rundir import checkpoint_ticks, run_folder

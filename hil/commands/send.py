@@ -30,11 +30,11 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from drivers.bus import open_bus
-    from drivers.codec import Codec
+    from enps_drivers.bus import open_bus
+    from enps_drivers.codec import Codec
     from hil.sender import FrameSender
 
-    from drivers.mapping import load_mapping
+    from enps_drivers.mapping import load_mapping
 
     bus_cfg = bus_from_args(args)
     protocol = load_mapping(args.mapping).protocol if args.mapping else None

@@ -97,7 +97,7 @@ def sil_run(session, args, out):
     emulator = emulator_for(settings.mapping, session.bench, settings.dt, accept_bench_ctrl=True,
                             detect_open_phases=session.scenario.detected)
     if settings.mapping is not None and settings.mapping.cia402 is not None:
-        from drivers.cia402_bringup import bring_up_in_process   # before the first tick
+        from enps_drivers.cia402_bringup import bring_up_in_process   # before the first tick
         host.bringup = bring_up_in_process(emulator, settings.mapping.cia402, settings.dt)
     # the longest a run can take: waiting for the controllers, settling, arming, the cycle,
     # stopping; then it has ended by itself, in SAFE or FAULT

@@ -1,7 +1,7 @@
 """The console's ESTOP sender: a process of its own, under SCHED_FIFO when the OS allows it.
 
 ``python -m hil.console.estop --bus JSON --host-port N [--bind ADDR] [--mapping FILE]`` (started
-by the console server; the bus as a spec or drivers.bus.bus_settings' dict, in JSON) opens the bus and one WebSocket, ``/estop``, to which every page sends the word
+by the console server; the bus as a spec or enps_drivers.bus.bus_settings' dict, in JSON) opens the bus and one WebSocket, ``/estop``, to which every page sends the word
 ``estop`` and nothing else; a datagram ``estop`` on its UDP port (the server's fallback, when a
 page's own ESTOP socket is down) does the same. On either it tells the host (a datagram) and
 puts ESTOP OPERATOR on the bus, before anything else: no parsing, no validation, no reply.
@@ -66,7 +66,7 @@ class Sender:
 
 
 def on_virtual(bus: str | dict) -> bool:
-    """The bus (a spec or drivers.bus.bus_settings' dict) is python-can's in-process ``virtual``,
+    """The bus (a spec or enps_drivers.bus.bus_settings' dict) is python-can's in-process ``virtual``,
     which no other process reaches."""
     return (bus["interface"] if isinstance(bus, dict) else bus.partition(":")[0]) == "virtual"
 
@@ -76,9 +76,9 @@ def open_estop_bus(bus: str | dict, mapping: str | None):
     when None); no bus on python-can's in-process ``virtual``, which another process cannot reach."""
     if on_virtual(bus):
         return None, []
-    from drivers.bus import open_bus
-    from drivers.host import HostDrivers
-    from drivers.mapping import load_mapping
+    from enps_drivers.bus import open_bus
+    from enps_drivers.host import HostDrivers
+    from enps_drivers.mapping import load_mapping
     drivers = HostDrivers(load_mapping(mapping) if mapping else None)
     return open_bus(bus, receive_ids=[0x7FF]), drivers.estops("OPERATOR")   # sends only
 

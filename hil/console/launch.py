@@ -45,7 +45,7 @@ def console_for_run(out: Path, *, bus: str | dict, inject: bool, host_profile: s
     if not 0 <= port <= 65535:
         raise ConfigError("command line", "--console-port", f"expected 0 to 65535, got {port}")
     link = HostLink()
-    # the bus as drivers.bus.bus_settings gave it: the server opens its own handle on it
+    # the bus as enps_drivers.bus.bus_settings gave it: the server opens its own handle on it
     info = {"host_port": link.port, "bus": bus, "inject": inject,
             "host_profile": str(resolve(host_profile, "")), "pid": os.getpid(),
             "mapping": mapping}       # the protocol its ESTOP goes out in (None: the bench's)

@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
-from drivers.plausibility import Bound, Proportional, Rule, Step
+from enps_drivers.plausibility import Bound, Proportional, Rule, Step
 from hil.bench.profile import BenchParams
 from hil.config import build, load_yaml, param
 from hil.errors import ConfigError
@@ -19,7 +19,7 @@ from hil.ship.profile import ShipProfile
 from hil.units import rpm_to_rad_s
 
 if TYPE_CHECKING:        # the mapping loads the DBC (cantools): only where a host is built
-    from drivers.mapping import DriverMapping
+    from enps_drivers.mapping import DriverMapping
 
 
 @dataclass(frozen=True)
@@ -153,7 +153,7 @@ def mapping_path(given: str | Path | None, host: Path) -> Path:
         return Path(given)
     key = load_host_file(host).mapping
     if key is None:
-        from drivers.mapping import BENCH_MAPPING  # cantools loads only when a mapping is used
+        from enps_drivers.mapping import BENCH_MAPPING  # cantools loads only when a mapping is used
         return BENCH_MAPPING
     p = host.parent / key
     if not p.is_file():
@@ -205,7 +205,7 @@ WINDING_TEMP_CEILING_C = 200.0
 
 
 def bench_plausibility(bench: BenchParams, dt: float) -> tuple[Rule, ...]:
-    """What the bench can report, from its physics (drivers.plausibility; the drivers add the
+    """What the bench can report, from its physics (enps_drivers.plausibility; the drivers add the
     wire's resolution and one tick of sampling jitter). Each limit is a bound no healthy bench
     reaches, not a typical value: a rule the bench could break would stop a good run."""
     dc, drive, th = bench.dc_machine, bench.drive, bench.thermal

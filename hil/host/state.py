@@ -31,9 +31,9 @@ from collections import Counter, deque
 import can
 import numpy as np
 
-from drivers.codec import Codec, FrameCodec
-from drivers.dbc import FrameSpec, Protocol, SignalSpec
-from drivers.mapping import Binding, DriverMapping
+from enps_drivers.codec import Codec, FrameCodec
+from enps_drivers.dbc import FrameSpec, Protocol, SignalSpec
+from enps_drivers.mapping import Binding, DriverMapping
 from hil.cycles import Cycle
 from hil.errors import TraceError
 from hil.ship.plant import ShipPlant
@@ -45,7 +45,7 @@ STATIC = (Codec, FrameCodec, Protocol, FrameSpec, SignalSpec, DriverMapping, Bin
           types.FunctionType, types.BuiltinFunctionType, types.MethodType,
           types.BuiltinMethodType, types.ModuleType, type)
 # where the classes of saved objects may come from (anything else is refused by name)
-_OWN = ("hil.", "drivers.", "can.")
+_OWN = ("hil.", "enps_drivers.", "can.")
 
 
 class StateError(TraceError):

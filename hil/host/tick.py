@@ -22,10 +22,10 @@ from typing import Iterable, NamedTuple
 
 import can
 
-from drivers.codec import EncodeError
-from drivers.faults import CONTROL_FRAME
-from drivers.harness import Harness
-from drivers.host import HostDrivers
+from enps_drivers.codec import EncodeError
+from enps_drivers.faults import CONTROL_FRAME
+from enps_drivers.harness import Harness
+from enps_drivers.host import HostDrivers
 from hil.cycles import Cycle
 from hil.emulation import EmulationState, emulation_step
 from hil.host.config import HostSettings
@@ -61,10 +61,10 @@ class TickOutput(NamedTuple):
 def host_drivers(settings: HostSettings) -> HostDrivers:
     """The host's drivers with its reception rules: its link timeout, no feedback taken before
     its first command, the bench's plausibility rules. What re-classifies a run's frames must
-    build them so too. A mapping whose load is a CiA 402 node gets drivers.cia402's."""
+    build them so too. A mapping whose load is a CiA 402 node gets enps_drivers.cia402's."""
     mapping = settings.mapping
     if mapping is not None and mapping.cia402 is not None:
-        from drivers.cia402 import Cia402Drivers
+        from enps_drivers.cia402 import Cia402Drivers
         return Cia402Drivers(mapping, mapping.cia402, settings.dt,
                              settings.supervisor.link_timeout_ticks, answers_only=True,
                              plausibility=settings.plausibility)

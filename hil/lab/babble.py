@@ -3,7 +3,7 @@ measurement of what that costs the host.
 
 The flood mixes frames of IDs the bench protocol does not use with frames of the IDs the host
 consumes (DRIVE_FB, DRIVE_FB2, LOAD_FB) carrying random payloads and random DLCs, at up to the
-bus's saturation rate: bit rate / worst-case frame length (drivers.busload.frame_bits; 7,407
+bus's saturation rate: bit rate / worst-case frame length (enps_drivers.busload.frame_bits; 7,407
 frames/s of 8 bytes at 1 Mbit/s). On a real CAN bus a babbler cannot exceed that, and the
 frames the host needs still get their share of the bus only if their IDs win arbitration; on
 udp_multicast or vcan nothing limits the rate, so ``--fps`` can go beyond.
@@ -48,10 +48,10 @@ from pathlib import Path
 
 import can
 
-from drivers.busload import frame_bits
-from drivers.dbc import load_protocol
-from drivers.host import HostDrivers
-from drivers.receiver import Verdict
+from enps_drivers.busload import frame_bits
+from enps_drivers.dbc import load_protocol
+from enps_drivers.host import HostDrivers
+from enps_drivers.receiver import Verdict
 from hil.profiles import profiles_dir
 
 ROOT = Path(__file__).resolve().parents[2]   # the checkout: the processes' working directory
@@ -109,7 +109,7 @@ class Babbler:
 def flood(bus_spec: str, fps: float, seconds: float | None, seed: int, log: Path | None,
           share: float = 0.5) -> int:
     """The babbler process: ``fps`` frames per second in 1 ms bursts until killed or done."""
-    from drivers.bus import open_bus
+    from enps_drivers.bus import open_bus
 
     babbler = Babbler(seed, consumed_share=share, keep=log is not None)
     stop = time.monotonic() + seconds if seconds else None

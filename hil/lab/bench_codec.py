@@ -14,7 +14,7 @@ import statistics
 import sys
 import timeit
 
-from drivers.codec import Codec
+from enps_drivers.codec import Codec
 
 
 def sample(fc) -> dict:

@@ -55,7 +55,7 @@ FALLBACK_JS = ("() => { window.hil.estopClicks.push(performance.timeOrigin + per
 
 
 def estop_id() -> int:
-    from drivers.dbc import load_protocol
+    from enps_drivers.dbc import load_protocol
     return load_protocol().frame("ESTOP").frame_id
 
 

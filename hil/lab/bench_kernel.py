@@ -218,7 +218,7 @@ def time_sil(scenario, compiled, duration=None):
 
 def codec_cost(frames: Counter, ticks: int):
     """s per tick of encoding and decoding the run's frames (each frame once each way)."""
-    from drivers.codec import Codec
+    from enps_drivers.codec import Codec
 
     codec = Codec()
     total = 0.0

@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from drivers.codec import FrameCodec
+from enps_drivers.codec import FrameCodec
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
 from hil.lab._rows import Row, Skipped

@@ -71,8 +71,8 @@ def plant(src: Path, dst: Path, t_s: float) -> int:
     """``src`` copied to ``dst`` with the HOST_CMD of the tick at ``t_s`` s changed: its
     LoadTorqueRef one step of the DBC's resolution up, the frame's CRC computed again (its
     counter kept). Returns that tick."""
-    from drivers.codec import Codec
-    from drivers.dbc import load_protocol
+    from enps_drivers.codec import Codec
+    from enps_drivers.dbc import load_protocol
     from hil.replay.ticks import Wire
 
     wire = Wire()

@@ -309,7 +309,7 @@ def in_private_netns() -> str | None:
 
 def roundtrip_ids() -> tuple[int, int]:
     """The round trip's frame IDs, the bench DBC's: a HOST_CMD out, a DRIVE_FB back."""
-    from drivers.dbc import load_protocol
+    from enps_drivers.dbc import load_protocol
 
     protocol = load_protocol()
     return protocol.frame("HOST_CMD").frame_id, protocol.frame("DRIVE_FB").frame_id

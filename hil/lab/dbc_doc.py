@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from drivers.busload import bus_load, frame_bits
-from drivers.codec import Codec
-from drivers.dbc import BENCH_DBC, COUNTER_SIGNAL, CRC_SIGNAL, load_protocol
-from drivers.receiver import Verdict
+from enps_drivers.busload import bus_load, frame_bits
+from enps_drivers.codec import Codec
+from enps_drivers.dbc import BENCH_DBC, COUNTER_SIGNAL, CRC_SIGNAL, load_protocol
+from enps_drivers.receiver import Verdict
 
 OUT = BENCH_DBC.with_name("README.md")
 
@@ -168,7 +168,7 @@ def _but_unprotected(protocol) -> str:
 
 def _receipt_section(codec) -> list[str]:
     """What HOST_RECEIPT is for and how a reader of a bus recording uses it."""
-    from drivers.host import frame_digest
+    from enps_drivers.host import frame_digest
     import can
     fb = codec["DRIVE_FB"]
     payload = fb.encode({"Counter": 3, "State": 2, "TickEcho": 2, "OpenPhaseMask": 0,
@@ -196,27 +196,27 @@ def _receipt_section(codec) -> list[str]:
             f"0x{digest:04X}.", ""]
 
 
-_API = """## Python API (drivers/)
+_API = """## Python API (this folder, installed as the package `enps_drivers`)
 
-- `drivers.dbc.load_protocol(path=None) -> Protocol`: the DBC as frozen `FrameSpec`/`SignalSpec`.
-- `drivers.codec.Codec(protocol=None)[name] -> FrameCodec`: `encode(values) -> bytes` (strict,
+- `enps_drivers.dbc.load_protocol(path=None) -> Protocol`: the DBC as frozen `FrameSpec`/`SignalSpec`.
+- `enps_drivers.codec.Codec(protocol=None)[name] -> FrameCodec`: `encode(values) -> bytes` (strict,
   CRC filled), `decode(data) -> dict`, `decode_checked(data) -> dict | None`, and the cantools
   reference path `encode_cantools`/`decode_cantools`.
-- `drivers.host.HostDrivers(mapping=None, timeout_ticks=3, answers_only=False,
+- `enps_drivers.host.HostDrivers(mapping=None, timeout_ticks=3, answers_only=False,
   plausibility=())`: `command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable) ->
   can.Message` (`commands(...) -> [can.Message]` for a command over several frames),
   `receipt(tick) -> can.Message | None` (HOST_RECEIPT, after the command),
   `receive(msg, tick) -> Verdict`, `feedback(tick) -> Feedback`, `estop(reason) ->
-  can.Message` (`estops(reason) -> [can.Message]`, empty without a stop frame); `drivers.host.frame_digest(msg) -> int` is the receipt's `LastDigest`. `plausibility` takes `drivers.plausibility.Bound(value,
+  can.Message` (`estops(reason) -> [can.Message]`, empty without a stop frame); `enps_drivers.host.frame_digest(msg) -> int` is the receipt's `LastDigest`. `plausibility` takes `enps_drivers.plausibility.Bound(value,
   limit)`, `Step(value, per_tick)` and `Proportional(value, of, gain, tol)`, SI, values named
   `"drive.speed"`, `"load.i_a"`... as in the mapping; `hil.host.config.bench_plausibility`
   derives the host's from the bench profile.
-- `drivers.bench_node.BenchNode(mapping=None)`: the emulator's end, by the host's mapping:
+- `enps_drivers.bench_node.BenchNode(mapping=None)`: the emulator's end, by the host's mapping:
   `receive(msg, tick) -> Verdict` with hooks `on_command`, `on_estop`, `on_bench_ctrl`;
   `answer(cmd_tick, drive, load, drive_slow) -> [can.Message]`.
-- `drivers.bus.open_bus(spec, receive_ids=()) -> can.BusABC`.
-- `drivers.busload.check_bus_load(rate_hz, bitrate=None, limit=0.7, mapping=None) -> BusLoad`.
-- `drivers.mapping.load_mapping(path=None, dbc=None) -> DriverMapping`.
+- `enps_drivers.bus.open_bus(spec, receive_ids=()) -> can.BusABC`.
+- `enps_drivers.busload.check_bus_load(rate_hz, bitrate=None, limit=0.7, mapping=None) -> BusLoad`.
+- `enps_drivers.mapping.load_mapping(path=None, dbc=None) -> DriverMapping`.
 
 ## Driving another bench
 

@@ -49,10 +49,10 @@ from typing import Callable
 
 import can
 
-from drivers.bus import open_bus
-from drivers.dbc import load_protocol
-from drivers.harness import Harness
-from drivers.host import HostDrivers
+from enps_drivers.bus import open_bus
+from enps_drivers.dbc import load_protocol
+from enps_drivers.harness import Harness
+from enps_drivers.host import HostDrivers
 import hil.bench.emulator as emulator_module
 from hil.bench.emulator import Emulator
 from hil.bench.model import BenchModel
@@ -83,7 +83,7 @@ PHASES_REPORTED = "which the scenario does not open"   # the host's event (hil/h
 @dataclass(frozen=True)
 class Sign:
     """The host's first sign of a fault and when the rules say it shows: ``what`` is a
-    reception class (a :class:`drivers.receiver.Verdict` name) the host counts, ``age N`` (its
+    reception class (a :class:`enps_drivers.receiver.Verdict` name) the host counts, ``age N`` (its
     data age reaches N ticks), a mode it enters, or ``phases reported`` (its event); ``at`` the
     ticks after the onset, exact or a (first, last) window."""
 

@@ -155,7 +155,7 @@ def read_log(path: Path) -> LogFigures:
     """
     import can
 
-    from drivers.dbc import load_protocol
+    from enps_drivers.dbc import load_protocol
 
     protocol = load_protocol()        # cantools' own decoding of the bench DBC, not the codec
     HOST_CMD, DRIVE_FB, DRIVE_FB2, LOAD_FB, ESTOP = (protocol.frame(name).frame_id for name in (

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from drivers.dbc import CRC_SIGNAL
+from enps_drivers.dbc import CRC_SIGNAL
 from hil.errors import ConfigError
 from hil.host.checkpoint import Checkpoint
 from hil.host.state import first_difference, restore, save

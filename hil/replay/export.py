@@ -29,7 +29,7 @@ from typing import Callable, Iterable
 import numpy as np
 from can.util import len2dlc
 
-from drivers.codec import Codec
+from enps_drivers.codec import Codec
 from hil.errors import ConfigError
 from hil.replay.source import TraceCounts, open_trace, with_progress
 

@@ -17,7 +17,7 @@ import typing
 from dataclasses import dataclass
 from pathlib import Path
 
-from drivers.mapping import load_mapping
+from enps_drivers.mapping import load_mapping
 from hil.errors import ConfigError
 from hil.host.inputs import Input, from_records
 from hil.host.config import EmulationFile

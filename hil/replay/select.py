@@ -9,7 +9,7 @@ from typing import Iterable, Iterator
 
 import can
 
-from drivers.dbc import Protocol
+from enps_drivers.dbc import Protocol
 from hil.errors import ConfigError
 
 

@@ -43,9 +43,9 @@ from typing import Iterable, Iterator
 
 import can
 
-from drivers.codec import Codec
-from drivers.host import frame_digest
-from drivers.mapping import DriverMapping, load_mapping
+from enps_drivers.codec import Codec
+from enps_drivers.host import frame_digest
+from enps_drivers.mapping import DriverMapping, load_mapping
 from hil.errors import ProtocolError, TraceError
 
 ORDERS = ("auto", "recorded", "bus")

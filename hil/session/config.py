@@ -9,7 +9,7 @@ import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from drivers.mapping import load_mapping
+from enps_drivers.mapping import load_mapping
 from hil.bench.profile import BenchParams, load_bench
 from hil.cycles import Cycle, load_cycle
 from hil.errors import ConfigError

@@ -17,8 +17,8 @@ import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
-from drivers.bus import bus_settings, describe, open_bus
-from drivers.host import HostDrivers
+from enps_drivers.bus import bus_settings, describe, open_bus
+from enps_drivers.host import HostDrivers
 from hil.bench.emulator import Emulator
 from hil.bench.process import poll
 from hil.compare import compare, reference_run
@@ -45,7 +45,7 @@ def vcan_up(channel: str = VCAN) -> bool:
 
 @contextmanager
 def emulator_on(session: Session, bus: dict):
-    """Run the bench emulator on ``bus`` (drivers.bus.bus_settings) for the duration of the
+    """Run the bench emulator on ``bus`` (enps_drivers.bus.bus_settings) for the duration of the
     block; yields the in-process peer to call after each host tick (virtual bus), or None (its
     own ``hil bench`` process on any other bus)."""
     spec = describe(bus)
@@ -85,7 +85,7 @@ def _console(args, out: Path, bus: dict):
 
 def run_demo(session: Session, out: Path, realtime: bool = True,
              console_args=None, bus: dict | None = None) -> tuple[int, dict]:
-    """The demo on ``bus`` (drivers.bus.bus_settings; None: vcan0 when up, else a virtual bus)."""
+    """The demo on ``bus`` (enps_drivers.bus.bus_settings; None: vcan0 when up, else a virtual bus)."""
     chosen = bus is None
     if chosen:
         bus = bus_settings(f"socketcan:{VCAN}" if vcan_up() else "virtual:hil-demo")

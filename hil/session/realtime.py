@@ -12,7 +12,7 @@ from pathlib import Path
 import can
 import numpy as np
 
-from drivers.busload import check_bus_load
+from enps_drivers.busload import check_bus_load
 from hil.errors import ConfigError
 from hil.host.runtime import HostRuntime, RunResult
 from hil.host.tick import HostTick
@@ -25,7 +25,7 @@ from hil.units import m_s_to_kt, rad_s_to_rpm
 
 def host_receive_ids(drivers) -> list[int]:
     """The feedback frame IDs the host consumes (its receive filter)."""
-    if hasattr(drivers, "receive_ids"):         # drivers.cia402: the CANopen frames as well
+    if hasattr(drivers, "receive_ids"):         # enps_drivers.cia402: the CANopen frames as well
         return drivers.receive_ids
     names = dict.fromkeys(drivers.drive.frames + drivers.load.frames)
     return [drivers.codec[name].frame_id for name in names]
@@ -49,7 +49,7 @@ def run_host(session: Session, bus: can.BusABC, out: Path, *, bus_spec: str, bit
                     frames_file=runtime.frames_path.name)
     mapping = session.settings.mapping
     if mapping is not None and mapping.cia402 is not None:   # before the first tick: SDO, NMT
-        from drivers.cia402_bringup import bring_up_on_bus
+        from enps_drivers.cia402_bringup import bring_up_on_bus
         host.bringup = start["cia402"] = bring_up_on_bus(bus, mapping.cia402, session.settings.dt)
     try:
         write_manifest(out, start)

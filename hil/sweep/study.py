@@ -207,13 +207,15 @@ def point_key(inputs: dict, code: str) -> str:
 
 @lru_cache(maxsize=1)
 def code_version() -> str:
-    """Hash of the program's sources and the CAN database: a code change invalidates the cache."""
-    root = Path(__file__).resolve().parents[1]
+    """Hash of the program's sources (hil and its drivers, with the DBC, the EDS and the
+    mappings): a code change invalidates the cache."""
+    import enps_drivers
     h = hashlib.sha256()
-    files = sorted(root.rglob("*.py")) + sorted(root.parent.joinpath("drivers").glob("*.dbc"))
-    for f in files:
-        h.update(f.relative_to(root.parent).as_posix().encode())
-        h.update(f.read_bytes())
+    for package in (Path(__file__).resolve().parents[1], Path(enps_drivers.__file__).parent):
+        files = sorted(f for f in package.rglob("*") if f.suffix in (".py", ".dbc", ".eds", ".yaml"))
+        for f in files:
+            h.update(f"{package.name}/{f.relative_to(package).as_posix()}".encode())
+            h.update(f.read_bytes())
     return h.hexdigest()[:16]
 
 

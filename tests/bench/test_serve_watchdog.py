@@ -4,8 +4,8 @@ import threading
 
 import pytest
 
-from drivers.bus import open_bus
-from drivers.host import HostDrivers
+from enps_drivers.bus import open_bus
+from enps_drivers.host import HostDrivers
 from hil.bench.emulator import Emulator
 from hil.bench.process import serve
 from hil.bench.profile import load_bench

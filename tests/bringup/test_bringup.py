@@ -12,8 +12,8 @@ from contextlib import contextmanager
 import can
 import pytest
 
-from drivers.bus import open_bus
-from drivers.dbc import load_protocol
+from enps_drivers.bus import open_bus
+from enps_drivers.dbc import load_protocol
 from hil.bench.emulator import Emulator
 from hil.bench.process import serve
 from hil.bench.profile import load_bench

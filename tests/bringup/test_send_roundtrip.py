@@ -7,9 +7,9 @@ import uuid
 
 import pytest
 
-from drivers import e2e
-from drivers.bus import open_bus
-from drivers.codec import Codec
+from enps_drivers import e2e
+from enps_drivers.bus import open_bus
+from enps_drivers.codec import Codec
 from hil.cli import main
 
 

@@ -10,8 +10,8 @@ import yaml
 
 pytest.importorskip("canopen")
 
-from drivers.cia402_bringup import Loopback, bring_up   # noqa: E402
-from drivers.mapping import load_mapping                # noqa: E402
+from enps_drivers.cia402_bringup import Loopback, bring_up   # noqa: E402
+from enps_drivers.mapping import load_mapping                # noqa: E402
 from hil.bench.cia402_node import Cia402Emulator        # noqa: E402
 from hil.host.tick import HostTick        # noqa: E402
 from hil.session.config import open_session                    # noqa: E402

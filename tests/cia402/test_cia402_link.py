@@ -9,12 +9,12 @@ import threading
 import can
 import pytest
 
-from drivers.cia402 import Cia402Link, State, statusword_of
-from drivers.cia402_bringup import BringupError, bring_up
-from drivers.codec import EncodeError
-from drivers.dbc import load_protocol
-from drivers.receiver import Receiver, Verdict
-from drivers.codec import Codec
+from enps_drivers.cia402 import Cia402Link, State, statusword_of
+from enps_drivers.cia402_bringup import BringupError, bring_up
+from enps_drivers.codec import EncodeError
+from enps_drivers.dbc import load_protocol
+from enps_drivers.receiver import Receiver, Verdict
+from enps_drivers.codec import Codec
 from hil.bench.cia402_node import Cia402Emulator
 from hil.bench.process import serve
 from hil.bench.profile import load_bench
@@ -76,7 +76,7 @@ def link(mapping, **kw) -> Cia402Link:
 
 def tpdo(mapping, state=State.OPERATION_ENABLED, rpm=0.0, torque_nm=0.0) -> can.Message:
     """A TPDO1 as the node encodes it: 0x606C in 0.01 rpm, 0x6077 in ‰ of 4.58 N·m."""
-    from drivers.cia402 import PdoCodec
+    from enps_drivers.cia402 import PdoCodec
     data = PdoCodec(mapping.cia402).tpdo_payload(statusword_of(state), round(rpm * 100),
                                                  round(torque_nm / 4.58e-3))
     return can.Message(arbitration_id=mapping.cia402.cob_ids["TPDO1"], data=data,
@@ -207,7 +207,7 @@ def test_canopens_nmt_master_speaks_the_dbcs_nmt(mapping):
     whose command specifiers are CiA 301's."""
     assert dict(PROTOCOL.frame("NMT").signal("Command").choices) == \
         {code: name for name, code in NMT_COMMAND.items()}
-    from drivers.cia402_bringup import Loopback
+    from enps_drivers.cia402_bringup import Loopback
     emu = Cia402Emulator(load_bench(resolve("bench", "")), DT, mapping.cia402)
     net = Loopback(lambda msg: emu.handle(msg, 0))
     bring_up(net, mapping.cia402, DT)
@@ -239,7 +239,7 @@ from hypothesis import given, settings, strategies as st   # noqa: E402
 @given(status=st.integers(0, 0xFFFF), velocity=st.integers(-2**31, 2**31 - 1),
        torque=st.integers(-2**15, 2**15 - 1), cw=st.integers(0, 0xFFFF))
 def test_compiled_pdo_layouts_are_canopens(mapping, status, velocity, torque, cw):
-    from drivers.cia402 import PdoCodec
+    from enps_drivers.cia402 import PdoCodec
     codec = PdoCodec(mapping.cia402)
     data = codec.tpdo_payload(status, velocity, torque)
     assert data == codec.tpdo_payload_canopen(status, velocity, torque)

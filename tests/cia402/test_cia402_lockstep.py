@@ -9,7 +9,7 @@ import math
 
 from hil.bench.cia402_node import Cia402Emulator
 from hil.host.supervisor import Mode
-from drivers.receiver import Verdict
+from enps_drivers.receiver import Verdict
 from hil.session.lockstep import run_sil
 
 LINK_TIMEOUT = 3

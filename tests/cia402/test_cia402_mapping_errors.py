@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from drivers.mapping import load_mapping
+from enps_drivers.mapping import load_mapping
 from hil.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]

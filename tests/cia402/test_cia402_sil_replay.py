@@ -54,7 +54,7 @@ def test_replay_check_is_identical(sil_run, capsys):
 
 def test_replay_check_sees_a_changed_cia402_host(sil_run, capsys, monkeypatch):
     """The host's SYNC counter computed otherwise: the replay must say the run differs."""
-    import drivers.cia402 as cia402
+    import enps_drivers.cia402 as cia402
     _, out = sil_run
     monkeypatch.setattr(cia402, "SYNC_OVERFLOW", 239)
     capsys.readouterr()

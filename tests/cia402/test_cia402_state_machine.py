@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from drivers.cia402 import State, command_of, controlword_for, state_of, statusword_of, transition
+from enps_drivers.cia402 import State, command_of, controlword_for, state_of, statusword_of, transition
 
 S = State
 # device control commands: controlword -> command (x bits set to 0 and to 1 where free)

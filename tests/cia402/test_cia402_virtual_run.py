@@ -13,7 +13,7 @@ import can
 import pytest
 import yaml
 
-from drivers.cia402_bringup import bring_up_on_bus
+from enps_drivers.cia402_bringup import bring_up_on_bus
 from hil.bench.cia402_node import Cia402Emulator
 from hil.bench.process import serve
 from hil.host.runtime import HostRuntime

@@ -22,7 +22,7 @@ pytest.importorskip("aiohttp")
 from aiohttp import WSServerHandshakeError  # noqa: E402
 from aiohttp.test_utils import TestClient, TestServer  # noqa: E402
 
-from drivers.dbc import BENCH_DBC  # noqa: E402
+from enps_drivers.dbc import BENCH_DBC  # noqa: E402
 from hil.console import estop  # noqa: E402
 from hil.host.rt import request_realtime  # noqa: E402
 
@@ -38,7 +38,7 @@ def wired():
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx = can.Bus(interface="virtual", channel="estop-test")
     rx = can.Bus(interface="virtual", channel="estop-test")
-    from drivers.host import HostDrivers
+    from enps_drivers.host import HostDrivers
     sender = estop.Sender(tx, HostDrivers().estops("OPERATOR"), out, host.getsockname())
     yield sender, host, rx
     for b in (tx, rx):

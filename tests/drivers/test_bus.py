@@ -10,10 +10,10 @@ import uuid
 import can
 import pytest
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.errors import BusError
 
-from drivers.bus import BusConfig, open_bus, parse_spec
+from enps_drivers.bus import BusConfig, open_bus, parse_spec
 
 PROTOCOL = load_protocol()
 DRIVE_FB = PROTOCOL.frame("DRIVE_FB").frame_id

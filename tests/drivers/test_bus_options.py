@@ -12,8 +12,8 @@ import can
 import cantools
 import pytest
 
-from drivers.bus import bus_config, bus_settings, describe, open_bus
-from drivers.dbc import BENCH_DBC, load_protocol
+from enps_drivers.bus import bus_config, bus_settings, describe, open_bus
+from enps_drivers.dbc import BENCH_DBC, load_protocol
 from hil.cli import build_parser, bus_argv, bus_from_args, main
 
 PROTOCOL = load_protocol()

@@ -6,7 +6,7 @@ import pytest
 from hil.cli import main
 from hil.errors import ConfigError
 
-from drivers.busload import bus_load, check_bus_load, frame_bits
+from enps_drivers.busload import bus_load, check_bus_load, frame_bits
 
 
 def test_frame_length_worst_case():

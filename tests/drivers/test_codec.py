@@ -9,7 +9,7 @@ import math
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from drivers.codec import Codec, EncodeError
+from enps_drivers.codec import Codec, EncodeError
 from helpers import e2e_p01_crc
 
 CODEC = Codec()

@@ -11,7 +11,7 @@ import pytest
 
 from hil.errors import ProtocolError
 
-from drivers.dbc import BENCH_DBC, load_protocol
+from enps_drivers.dbc import BENCH_DBC, load_protocol
 
 PROTOCOL_MD = Path(__file__).resolve().parents[2] / "docs" / "design" / "protocol.md"
 # who the table names → DBC nodes: the emulator plays both controllers; bus recorders only listen

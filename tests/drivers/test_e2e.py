@@ -3,7 +3,7 @@
 import pytest
 from hypothesis import given, strategies as st
 
-from drivers import e2e
+from enps_drivers import e2e
 from helpers import crc8_bitwise, e2e_p01_crc
 
 

@@ -15,11 +15,11 @@ import can
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from drivers.bench_node import BenchNode
-from drivers.dbc import load_protocol
-from drivers.faults import FeedbackFaults
-from drivers.host import HostDrivers, Link
-from drivers.receiver import Verdict
+from enps_drivers.bench_node import BenchNode
+from enps_drivers.dbc import load_protocol
+from enps_drivers.faults import FeedbackFaults
+from enps_drivers.host import HostDrivers, Link
+from enps_drivers.receiver import Verdict
 from helpers import e2e_p01_crc
 
 PROTOCOL = load_protocol()

@@ -5,11 +5,11 @@ import math
 import can
 import pytest
 
-from drivers.bench_node import BenchNode
-from drivers.codec import EncodeError
-from drivers.dbc import load_protocol
-from drivers.host import HostDrivers, Link
-from drivers.receiver import Verdict
+from enps_drivers.bench_node import BenchNode
+from enps_drivers.codec import EncodeError
+from enps_drivers.dbc import load_protocol
+from enps_drivers.host import HostDrivers, Link
+from enps_drivers.receiver import Verdict
 from helpers import e2e_p01_crc
 
 PROTOCOL = load_protocol()

@@ -8,11 +8,11 @@ import pytest
 
 from hil.errors import ConfigError, ProtocolError
 
-from drivers.bench_node import BenchNode
-from drivers.busload import bus_load
-from drivers.host import HostDrivers, Link
-from drivers.mapping import load_mapping
-from drivers.receiver import Verdict
+from enps_drivers.bench_node import BenchNode
+from enps_drivers.busload import bus_load
+from enps_drivers.host import HostDrivers, Link
+from enps_drivers.mapping import load_mapping
+from enps_drivers.receiver import Verdict
 
 DATA = Path(__file__).parent / "data"
 MAPPING = DATA / "other_bench_mapping.yaml"

@@ -1,4 +1,4 @@
-"""The positional packers the senders build once (drivers.codec.FrameCodec.packer): the same
+"""The positional packers the senders build once (enps_drivers.codec.FrameCodec.packer): the same
 bytes as cantools for the same values in any order, SI divisors applied as the value / factor,
 the same refusals."""
 
@@ -8,7 +8,7 @@ import random
 
 import pytest
 
-from drivers.codec import Codec, EncodeError
+from enps_drivers.codec import Codec, EncodeError
 
 
 def _in_range(sig, rng):

@@ -1,4 +1,4 @@
-"""Plausibility rules (drivers.plausibility, receiver rule 8): a frame whose values the bench
+"""Plausibility rules (enps_drivers.plausibility, receiver rule 8): a frame whose values the bench
 cannot report is dropped and leaves the stream's counter reference alone.
 
 The limits below are chosen for the tests; what each admits is worked out by hand from the rule
@@ -7,10 +7,10 @@ The limits below are chosen for the tests; what each admits is worked out by han
 
 import pytest
 
-from drivers.bench_node import BenchNode
-from drivers.host import HostDrivers
-from drivers.plausibility import Bound, Proportional, Step
-from drivers.receiver import Verdict
+from enps_drivers.bench_node import BenchNode
+from enps_drivers.host import HostDrivers
+from enps_drivers.plausibility import Bound, Proportional, Step
+from enps_drivers.receiver import Verdict
 from helpers import e2e_p01_crc
 from hil.units import rpm_to_rad_s
 

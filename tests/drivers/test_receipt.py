@@ -4,9 +4,9 @@ DBC's comments define them, checked with cantools and a CRC-16 written here from
 import can
 import pytest
 
-from drivers.dbc import load_protocol
-from drivers.host import HostDrivers, frame_digest
-from drivers.mapping import BENCH_MAPPING, load_mapping
+from enps_drivers.dbc import load_protocol
+from enps_drivers.host import HostDrivers, frame_digest
+from enps_drivers.mapping import BENCH_MAPPING, load_mapping
 from hil.errors import ConfigError
 from helpers import e2e_p01_crc
 

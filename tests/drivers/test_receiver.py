@@ -8,9 +8,9 @@ import can
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from drivers.dbc import load_protocol
-from drivers.host import HostDrivers, Link
-from drivers.receiver import Verdict
+from enps_drivers.dbc import load_protocol
+from enps_drivers.host import HostDrivers, Link
+from enps_drivers.receiver import Verdict
 from helpers import e2e_p01_crc
 
 PROTOCOL = load_protocol()
@@ -23,7 +23,7 @@ def host():
 
 @pytest.fixture
 def bench():
-    from drivers.bench_node import BenchNode
+    from enps_drivers.bench_node import BenchNode
     return BenchNode()
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import can
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.lab.twoproc import host_profile_copy
 
 HOST_CMD = load_protocol().frame("HOST_CMD").frame_id

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from hil.lab import fault_matrix as fm
-from drivers.harness import Harness
-from drivers.host import HostDrivers
+from enps_drivers.harness import Harness
+from enps_drivers.host import HostDrivers
 from hil.cli import main
 from hil.errors import ConfigError, HilError
 from hil.session.config import session_from_manifest

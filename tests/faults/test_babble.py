@@ -21,11 +21,11 @@ import random
 import pytest
 
 from hil.lab import fault_matrix as fm
-from drivers.bench_node import BenchNode
-from drivers.bus import open_bus
-from drivers.dbc import load_protocol
-from drivers.host import HostDrivers
-from drivers.receiver import Verdict
+from enps_drivers.bench_node import BenchNode
+from enps_drivers.bus import open_bus
+from enps_drivers.dbc import load_protocol
+from enps_drivers.host import HostDrivers
+from enps_drivers.receiver import Verdict
 from hil.host.tick import host_drivers
 from hil.lab import babble
 

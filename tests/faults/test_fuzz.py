@@ -15,8 +15,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hil.lab import fault_matrix as fm
-from drivers.dbc import load_protocol
-from drivers.host import HostDrivers
+from enps_drivers.dbc import load_protocol
+from enps_drivers.host import HostDrivers
 from hil.cli import main
 from hil.errors import ConfigError
 from hil.session.config import open_session

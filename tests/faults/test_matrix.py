@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from drivers.faults import FeedbackFaults
+from enps_drivers.faults import FeedbackFaults
 from hil.lab import fault_matrix as fm
 
 ROOT = Path(__file__).resolve().parents[2]

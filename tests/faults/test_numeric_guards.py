@@ -13,7 +13,7 @@ import pytest
 
 from beyond_protocol import BeyondProtocol
 from hil.lab import fault_matrix as fm
-from drivers.host import HostDrivers
+from enps_drivers.host import HostDrivers
 
 CMD = HostDrivers().codec["HOST_CMD"]
 ESTOP = HostDrivers().codec["ESTOP"]

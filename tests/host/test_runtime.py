@@ -11,9 +11,9 @@ import signal
 import can
 import pytest
 
-from drivers.bus import open_bus
-from drivers.dbc import load_protocol
-from drivers.host import HostDrivers
+from enps_drivers.bus import open_bus
+from enps_drivers.dbc import load_protocol
+from enps_drivers.host import HostDrivers
 from hil.bench.emulator import Emulator
 from hil.bench.process import poll
 from hil.host.supervisor import Mode
@@ -182,7 +182,7 @@ def test_a_backlog_waiting_before_the_first_tick_is_recorded_first_and_replays(t
     # a command not yet sent (drivers/receiver.py: no answers before the first command). They
     # are classified and recorded before the first HOST_CMD, and the recording replays as the
     # host ran (docs/design/replay.md: replay reproduces the commands bit for bit).
-    from drivers.bench_node import BenchNode
+    from enps_drivers.bench_node import BenchNode
     from hil.replay.check import check
 
     s = session(1.0)

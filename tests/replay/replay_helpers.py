@@ -43,8 +43,8 @@ def wire_without_receipt(tmp: Path):
     bench's protocol may be): a bus recording is then grouped by the bus order alone."""
     import yaml
 
-    from drivers.dbc import BENCH_DBC
-    from drivers.mapping import BENCH_MAPPING, load_mapping
+    from enps_drivers.dbc import BENCH_DBC
+    from enps_drivers.mapping import BENCH_MAPPING, load_mapping
     from hil.replay.ticks import Wire
 
     data = yaml.safe_load(BENCH_MAPPING.read_text())

@@ -18,8 +18,8 @@ import can
 import can.logconvert as logconvert
 import pytest
 
-from drivers.codec import Codec
-from drivers.dbc import load_protocol
+from enps_drivers.codec import Codec
+from enps_drivers.dbc import load_protocol
 from hil.cli import main
 from hil.replay.check import CONFIG, MODEL, VERSION, check
 from hil.replay.ticks import GroupStats, Wire, group_ticks

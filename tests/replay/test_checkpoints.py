@@ -276,8 +276,8 @@ def test_hil_run_writes_checkpoints_that_chain(tmp_path, fmt):
     """A real-time host over a virtual bus: its checkpoints hold the state the replayed host
     has at each of them (the segments prove it), in a BLF (sought) and a candump log (read
     past)."""
-    from drivers.bus import open_bus
-    from drivers.host import HostDrivers
+    from enps_drivers.bus import open_bus
+    from enps_drivers.host import HostDrivers
     from hil.bench.process import poll
     from hil.session.realtime import host_receive_ids, run_host
 

@@ -18,7 +18,7 @@ import can
 import pytest
 from can.io import blf as canblf
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.cli import main
 from replay_helpers import RAMP, frames, write_candump
 
@@ -163,7 +163,7 @@ def test_a_gzip_log_cut_short_is_incomplete(run, cut_dir, capsys):
 def test_a_difference_in_a_partial_trace(run, cut_dir, capsys):
     # a command changed at tick 200 (recomputed otherwise), the trace cut after it: without
     # --allow-partial the cut is the verdict, with it the difference in the part (exit 1)
-    from drivers.codec import Codec
+    from enps_drivers.codec import Codec
     fc = Codec().by_id[HOST_CMD]
     msgs = frames(run / "frames.blf")
     for m in msgs:

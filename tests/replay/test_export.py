@@ -12,7 +12,7 @@ import cantools
 import pytest
 from replay_helpers import frames, write_candump
 
-from drivers.dbc import BENCH_DBC, load_protocol
+from enps_drivers.dbc import BENCH_DBC, load_protocol
 from hil.cli import main
 from hil.replay.export import export
 from hil.replay.ticks import Wire, group_ticks

@@ -10,7 +10,7 @@ import threading
 import can
 from replay_helpers import RAMP_START_S, frames, manifest, run_tick
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.bench.emulator import Emulator
 from hil.cli import main
 from hil.replay.pacer import Pacer

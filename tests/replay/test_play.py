@@ -15,7 +15,7 @@ from hil.cli import main
 from hil.replay.pacer import Pacer
 from hil.replay.play import play
 from hil.replay.select import Selection, parse_window, sender_ids
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 
 PROTOCOL = load_protocol()
 HOST_CMD = PROTOCOL.frame("HOST_CMD").frame_id

@@ -18,7 +18,7 @@ import can
 import cantools
 import pytest
 
-from drivers.dbc import BENCH_DBC, load_protocol
+from enps_drivers.dbc import BENCH_DBC, load_protocol
 from hil.cli import main
 from hil.replay.check import UNDECIDED, check
 from hil.replay.ticks import group_ticks

@@ -15,7 +15,7 @@ from pathlib import Path
 import can
 import yaml
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.cli import main
 from hil.replay.check import check
 

@@ -12,7 +12,7 @@ import cantools
 import numpy as np
 import pytest
 
-from drivers.mapping import BENCH_MAPPING, load_mapping
+from enps_drivers.mapping import BENCH_MAPPING, load_mapping
 from hil.cli import main
 from hil.results import read_csv
 from hil.units import rpm_to_rad_s

@@ -13,7 +13,7 @@ from pathlib import Path
 import can
 import pytest
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.replay.check import check
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -38,7 +38,7 @@ def test_bench_follows_full_scale_reference_within_1pct(tmp_path, short, estimat
     assert code == 0 and summary["final_mode"] == "SAFE" and not summary["failed"]
     assert summary["comparison"]["speed_max_diff_pct_rated"] < 1.0
     # the emulated bench's every frame is taken: its physics keeps the plausibility rules the
-    # host derives from the same profile (drivers.plausibility), through faults and FTC too
+    # host derives from the same profile (enps_drivers.plausibility), through faults and FTC too
     assert set(summary["frame_counts"]) == {"GOOD"}
     cols = read_csv(out / "signals.csv")
     if scenario:

@@ -30,7 +30,7 @@ import can
 import cantools
 import pytest
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 
 ROOT = Path(__file__).resolve().parents[2]
 NETNS = ROOT / "tools" / "netns"

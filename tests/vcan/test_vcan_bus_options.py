@@ -13,7 +13,7 @@ import can
 import cantools
 import pytest
 
-from drivers.dbc import BENCH_DBC
+from enps_drivers.dbc import BENCH_DBC
 from hil.cli import main
 
 pytestmark = [

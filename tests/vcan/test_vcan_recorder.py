@@ -26,7 +26,7 @@ import can
 import pytest
 import yaml
 
-from drivers.dbc import load_protocol
+from enps_drivers.dbc import load_protocol
 from hil.cli import main as hil_main
 from vcan_helpers import CAN_CHANNEL, Background, receivers, wait_until
 
