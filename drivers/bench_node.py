@@ -17,16 +17,22 @@ counts the commands itself (for the frames' periods). VERSION_REQ and BENCH_CTRL
 protocol's bring-up and test frames, served when the DBC has them.
 
 Values are SI; the DBC's units come from its unit strings (:mod:`drivers.si`).
+
+A command and its answers pass here every tick, so the node is kept allocation-light: what a
+frame's values become is worked out once per frame at construction (each feedback frame's
+sender is Python source generated from its plan, like the codec's packers), and a command is a
+NamedTuple.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import can
 
 from drivers.codec import Codec, Values
+from drivers.dbc import COUNTER_SIGNAL
 from drivers.faults import CONTROL_FRAME
 from drivers.mapping import DIMENSIONLESS, DriverMapping, load_mapping
 from drivers.node import Node
@@ -37,8 +43,7 @@ _OFF = {"speed_ref": 0.0, "tl": 0.0, "drive_enable": False, "load_enable": False
         "ftc_enable": False}          # a command value whose frame has not arrived yet
 
 
-@dataclass(frozen=True)
-class HostCommand:
+class HostCommand(NamedTuple):
     tick: int            # HOST_CMD Tick as sent (host tick modulo 2^16)
     received_tick: int   # the emulator's tick when it arrived
     speed_ref: float     # rad/s
@@ -88,7 +93,13 @@ class BenchNode(Node):
         self._rest = {f: {s.name: _rest(s) for s in codec[f].spec.signals
                           if s.name in codec[f].inputs
                           and s.name not in {p[0] for p in self._plans[f]}} for f in feedback}
-        self._answers = sorted(feedback, key=self._period.get)   # the fastest first
+        self._fill = {f: self._feedback_sender(f) for f in feedback}
+        # (fill, period) of each feedback frame, the fastest first
+        self._answers = tuple((self._fill[f], self._period[f])
+                              for f in sorted(feedback, key=self._period.get))
+        # what each command value is taken from: (frame, signal, domain, dimensionless, to_si)
+        self._takes = tuple((b.frame, b.signal, b.domain, b.domain in DIMENSIONLESS, b.to_si)
+                            for b in m.command if b.domain != "tick")
         self._frame_of = {(section, b.domain): b.frame for section in ("drive", "load")
                           for b in getattr(m, section)}
         self.command: HostCommand | None = None
@@ -109,6 +120,36 @@ class BenchNode(Node):
                 if sig is not None:
                     plan.append((sig.name, section, "tick_echo", "echo", 1 << sig.length))
         return tuple(plan)
+
+    def _feedback_sender(self, frame: str):
+        """``fill(cmd_tick, drive, load) -> can.Message``: :meth:`feedback_values` of ``frame``
+        given to its packer positionally, in the plan's order then the signals at rest (source
+        generated once from the plan; the packer divides by the SI factors). A plan the packer
+        cannot take (a signal filled twice) keeps the dict path."""
+        plan, counted = self._plans[frame], bool(self._tx[frame][2])
+        rest = {n: v for n, v in self._rest[frame].items() if not (counted and n == COUNTER_SIGNAL)}
+        ns = {"_code": _code, "_rest": tuple(rest.values())}
+        args, divisors = [], {}
+        for i, (signal, section, domain, how, modulus) in enumerate(plan):
+            x = f"{section}[{domain!r}]"          # section: "drive" or "load", fill's arguments
+            if how == "echo":
+                args.append(f"cmd_tick % {modulus!r}")
+            elif how is None:
+                args.append(f"int({x})")
+            elif isinstance(how, dict):
+                ns[f"_codes{i}"] = how
+                args.append(f"_code({frame!r}, {signal!r}, _codes{i}, {x})")
+            else:
+                divisors[signal] = how
+                args.append(x)
+        try:
+            ns["_send"] = self._sender(frame, (*(p[0] for p in plan), *rest), divisors)
+        except ValueError:
+            return lambda cmd_tick, drive, load: self._frame(
+                frame, self.feedback_values(frame, cmd_tick, drive, load))
+        source = f"def fill(cmd_tick, drive, load):\n    return _send({''.join(a + ', ' for a in args)}*_rest)\n"
+        exec(compile(source, f"<feedback {frame}>", "exec"), ns)  # noqa: S102 (own source)
+        return ns["fill"]
 
     @staticmethod
     def _plan(section: str, b):
@@ -145,16 +186,17 @@ class BenchNode(Node):
     def _assemble(self, tick: int) -> HostCommand:
         """The command of the frames received so far (SI), its last frame just arrived."""
         v = dict(_OFF)
-        for b in self.mapping.command:
-            part = self._parts.get(b.frame)
-            if part is None or b.domain == "tick":
-                continue
-            raw = part[b.signal]
-            v[b.domain] = bool(raw) if b.domain in DIMENSIONLESS else raw * b.to_si
+        parts = self._parts
+        for frame, signal, domain, dimensionless, to_si in self._takes:
+            part = parts.get(frame)
+            if part is not None:
+                raw = part[signal]
+                v[domain] = bool(raw) if dimensionless else raw * to_si
         self._commands += 1
         t = self._tick
-        sent = int(self._parts[t.frame][t.signal]) if t is not None else self._commands % 65536
-        return HostCommand(tick=sent, received_tick=tick, **v)
+        sent = int(parts[t.frame][t.signal]) if t is not None else self._commands % 65536
+        return HostCommand(sent, tick, v["speed_ref"], v["tl"], v["drive_enable"],
+                           v["load_enable"], v["ftc_enable"])
 
     def on_command(self, cmd: HostCommand) -> None:
         """Hook: a good command. Default: keep it as ``self.command``."""
@@ -176,6 +218,11 @@ class BenchNode(Node):
     def feedback_frame(self, frame: str, cmd_tick: int, drive: Mapping, load: Mapping) -> can.Message:
         """``frame`` answering the command whose tick was ``cmd_tick``, from the domain values
         (SI) of ``drive`` and ``load`` that the mapping puts in it."""
+        return self._fill[frame](cmd_tick, drive, load)
+
+    def feedback_values(self, frame: str, cmd_tick: int, drive: Mapping, load: Mapping) -> dict:
+        """The DBC values of :meth:`feedback_frame` (but the counter), as a dict: the
+        reference of the generated senders, and the path of a plan they cannot take."""
         values = dict(self._rest[frame])
         given = {"drive": drive, "load": load}
         for signal, section, domain, how, modulus in self._plans[frame]:
@@ -189,7 +236,7 @@ class BenchNode(Node):
                 values[signal] = _code(frame, signal, how, x)
             else:
                 values[signal] = x if how == 1.0 else x / how
-        return self._frame(frame, values)
+        return values
 
     def drive_fb(self, cmd_tick: int, speed: float, torque: float, state: str | int,
                  open_phase_mask: int, ftc_active: bool) -> can.Message:
@@ -226,8 +273,8 @@ class BenchNode(Node):
         :meth:`load_fb` and :meth:`drive_fb2` without ``cmd_tick``.
         """
         drive = {**drive, **drive_slow}
-        return [self.feedback_frame(f, cmd_tick, drive, load) for f in self._answers
-                if cmd_tick % self._period[f] == 0]
+        return [fill(cmd_tick, drive, load) for fill, period in self._answers
+                if cmd_tick % period == 0]
 
 
 def _code(frame: str, signal: str, codes: Mapping[str, int], state: str | int) -> int:

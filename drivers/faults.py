@@ -208,6 +208,8 @@ class FeedbackFaults:
         if self.active is not None and self.active.over(tick):
             self._end(tick)
         fault = self.active
+        if fault is None and not self._held:
+            return self._pass(frames)
         hit = self.targets[fault.target] if fault is not None else ()
         out: list[can.Message] = []
         self._release(tick, out)  # frames held from earlier ticks go before this tick's
@@ -221,6 +223,20 @@ class FeedbackFaults:
                 self._inject(fault, stream, msg, tick, out)
             else:
                 self._send(stream, msg, out)
+        return out
+
+    def _pass(self, frames: list[can.Message]) -> list[can.Message]:
+        """:meth:`process` with no fault armed and nothing held: every frame goes out as built
+        (a counter offset applied), and each stream remembers its last frame."""
+        out = []
+        streams = self._streams
+        for msg in frames:
+            s = streams.get(msg.arbitration_id)
+            if s is not None:
+                if s.offset or s.restart:
+                    msg = self._shift(s, msg)
+                s.last = msg
+            out.append(msg)
         return out
 
     def _shift(self, s: _Stream, msg: can.Message) -> can.Message:
