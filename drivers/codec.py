@@ -123,15 +123,27 @@ class FrameCodec:
         lines += self._pack_source("pack", self.inputs).splitlines()
         lines.append("")
         halves = spec.dlc > 4
-        unpack = ["    w = int.from_bytes(p, 'little')"]
-        if halves:
-            unpack.append("    lo, hi = w & 0xffffffff, w >> 32")
-        lines += ["", "def decode(p):", *unpack, "    return {"]
+        lines += ["", "def decode(p):", *self._unpack_lines(), "    return {"]
         for s in spec.signals:
             lines.append(f"        {s.name!r}: {_phys_expr(s, _field_expr(s, 'w', halves))},")
         lines.append("    }")
 
-        lines += ["", "def decode_checked(p):", *unpack]
+        lines += ["", "def decode_checked(p):", *self._checked_lines("None")]
+        return "\n".join(lines) + "\n"
+
+    def _unpack_lines(self) -> list[str]:
+        """``w``, the payload ``p`` as one integer, and its 32-bit halves (see _field_expr)."""
+        lines = ["    w = int.from_bytes(p, 'little')"]
+        if self.spec.dlc > 4:
+            lines.append("    lo, hi = w & 0xffffffff, w >> 32")
+        return lines
+
+    def _checked_lines(self, fail: str) -> list[str]:
+        """Body lines decoding ``p`` with every raw value in its DBC range: the values, or
+        ``fail`` (an expression) when one is outside."""
+        spec = self.spec
+        halves = spec.dlc > 4
+        lines = self._unpack_lines()
         conds = []
         for i, s in enumerate(spec.signals):
             lines.append(f"    r{i} = {_field_expr(s, 'w', halves)}")
@@ -142,12 +154,43 @@ class FrameCodec:
                 conds.append(f"{a} <= r{i} <= {b}")
         if conds:
             lines.append("    if not (" + " and ".join(conds) + "):")
-            lines.append("        return None")
+            lines.append(f"        return {fail}")
         lines.append("    return {")
         for i, s in enumerate(spec.signals):
             lines.append(f"        {s.name!r}: {_phys_expr(s, f'r{i}')},")
         lines.append("    }")
-        return "\n".join(lines) + "\n"
+        return lines
+
+    def verifier(self, wrong_dlc, bad_crc, out_of_range) -> Callable[[bytes, int], Any]:
+        """``verify(payload, dlc)``: the decoded values of a frame whose DLC and length are
+        the DBC's, whose E2E CRC is right and whose raw values are all in range; otherwise the
+        object given for the first check that fails, in that order. One generated function
+        (the CRC inline) for a receiver's per-frame path; the same checks as :meth:`crc` and
+        :meth:`decode_checked`."""
+        spec = self.spec
+        n = spec.dlc
+        if not self.fast:
+            crc_byte = spec.crc_byte if self._crc is not None else None
+
+            def verify(p, dlc):
+                if dlc != n or len(p) != n:
+                    return wrong_dlc
+                if crc_byte is not None and p[crc_byte] != self.crc(p):
+                    return bad_crc
+                values = self.decode_checked(p)
+                return out_of_range if values is None else values
+            return verify
+        lines = ["def verify(p, dlc, t=_t):", f"    if dlc != {n} or len(p) != {n}:",
+                 "        return _wrong_dlc"]
+        if self._crc is not None:
+            lines.append(e2e.p01_crc_source(spec.data_id, spec.crc_byte, n).rstrip("\n"))
+            lines += [f"    if p[{spec.crc_byte}] != r:", "        return _bad_crc"]
+        lines += self._checked_lines("_out_of_range")
+        ns = {"_t": e2e.CRC_TABLE, "_wrong_dlc": wrong_dlc, "_bad_crc": bad_crc,
+              "_out_of_range": out_of_range}
+        exec(compile("\n".join(lines) + "\n", f"<codec {self.name} verify>", "exec"),  # noqa: S102
+             ns)
+        return ns["verify"]
 
     def _pack_source(self, fname: str, order: tuple[str, ...],
                      divisors: Mapping[str, float] | None = None) -> str:

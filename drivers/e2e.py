@@ -29,6 +29,7 @@ def _table(poly: int) -> tuple[int, ...]:
 
 
 _TABLE = _table(POLYNOMIAL)
+CRC_TABLE = _TABLE          # for generated code that computes the CRC inline (p01_crc_source)
 
 
 def _register(data: bytes | bytearray, register: int) -> int:
@@ -60,15 +61,18 @@ def p01_crc_function(data_id: int, crc_byte: int, length: int):
 
     Returns ``f(payload) -> int``; the per-tick path calls it, so it is built once per frame.
     """
-    seed = _TABLE[_TABLE[data_id & 0xFF] ^ (data_id >> 8)]
-    indices = [i for i in range(length) if i != crc_byte]
-    body = "r = %d\n" % seed
-    for i in indices:
-        body += f"    r = t[r ^ p[{i}]]\n"
-    source = f"def crc(p, t=_t):\n    {body}    return r\n"
+    source = "def crc(p, t=_t):\n" + p01_crc_source(data_id, crc_byte, length) + "    return r\n"
     namespace: dict = {"_t": _TABLE}
     exec(compile(source, f"<p01 crc 0x{data_id:04X}>", "exec"), namespace)  # noqa: S102 (own source)
     return namespace["crc"]
+
+
+def p01_crc_source(data_id: int, crc_byte: int, length: int, indent: str = "    ") -> str:
+    """The lines of :func:`p01_crc_function`'s body: ``r`` becomes the CRC of the payload ``p``,
+    with the table as ``t`` (for a generated function that checks the CRC inline)."""
+    seed = _TABLE[_TABLE[data_id & 0xFF] ^ (data_id >> 8)]
+    lines = [f"r = {seed}"] + [f"r = t[r ^ p[{i}]]" for i in range(length) if i != crc_byte]
+    return "".join(f"{indent}{line}\n" for line in lines)
 
 
 def next_counter(counter: int, modulus: int) -> int:

@@ -79,7 +79,7 @@ class Reception(NamedTuple):
     lost: int               # frames lost before this one (SKIPPED_COUNTER), else 0
 
 
-_GOOD = Verdict.GOOD
+_GOOD, _OUT_OF_RANGE = Verdict.GOOD, Verdict.OUT_OF_RANGE
 
 
 class CommandWindow:
@@ -127,17 +127,16 @@ class CommandWindow:
 class _Stream:
     """Per-frame reception state."""
 
-    __slots__ = ("codec", "name", "dlc", "crc_byte", "crc", "decode_checked", "modulus",
-                 "sequenced", "counts", "last_counter", "last_values", "last_tick",
-                 "echo_signal", "window", "every", "last_answered", "rules")
+    __slots__ = ("codec", "name", "verify", "modulus", "sequenced", "counts", "last_counter",
+                 "last_values", "last_tick", "echo_signal", "window", "every", "last_answered",
+                 "rules")
 
     def __init__(self, codec, counts: Counter):
         spec = codec.spec
         self.codec = codec
-        # what classify needs of the codec, bound once (the per-frame path)
-        self.name, self.dlc, self.decode_checked = codec.name, spec.dlc, codec.decode_checked
-        self.crc_byte = spec.crc_byte if spec.protected else None
-        self.crc = codec.crc
+        self.name = codec.name
+        # rules 4 to 6 in one call: the values, or the verdict of the first check that fails
+        self.verify = codec.verifier(Verdict.WRONG_DLC, Verdict.BAD_CRC, Verdict.OUT_OF_RANGE)
         self.modulus = spec.counter_modulus if spec.protected else 0
         self.sequenced = spec.protected and spec.cyclic
         self.counts = counts                    # this frame's entry of Receiver.frame_counts
@@ -212,27 +211,23 @@ class Receiver:
             return self._drop(Verdict.UNKNOWN_ID, None)
         name = stream.name
         data = bytes(data)
-        if dlc != stream.dlc or len(data) != dlc:
-            return self._count(Verdict.WRONG_DLC, name, tick)
-        if stream.crc_byte is not None and data[stream.crc_byte] != stream.crc(data):
-            return self._count(Verdict.BAD_CRC, name, tick)
-        values = stream.decode_checked(data)
-        lost = 0
-        verdict = _GOOD
+        values = stream.verify(data, dlc)
         window = stream.window
-        answered = None
         if window is not None and not window.armed:
             window = None                       # nothing sent yet: no answer to check
-        if values is None:
-            verdict = Verdict.OUT_OF_RANGE
-            if stream.sequenced:  # the CRC is good, so the counter is trustworthy if valid
+        if type(values) is not dict:            # WRONG_DLC, BAD_CRC or OUT_OF_RANGE
+            if values is _OUT_OF_RANGE and stream.sequenced:
+                # the CRC is good, so the counter is trustworthy if valid
                 raw = stream.codec.decode(data)
                 counter = raw[COUNTER_SIGNAL]
                 if counter < stream.modulus and (
                         window is None
                         or stream.answered(window, raw[stream.echo_signal], tick) is not None):
                     stream.last_counter = counter
-            return self._count(verdict, name, tick)
+            return self._count(values, name, tick)
+        lost = 0
+        verdict = _GOOD
+        answered = None
         if window is not None:
             answered = stream.answered(window, values[stream.echo_signal], tick)
             if answered is None:

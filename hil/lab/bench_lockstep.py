@@ -95,9 +95,8 @@ def _instrument(host: HostTick, emulator: Emulator, clocks: _Clocks) -> None:
             for name in ("encode", "decode", "decode_checked", "crc"):
                 setattr(fc, name, clocks.wrap_codec(getattr(fc, name)))
     for receiver in (host.drivers.receiver, emulator.node.receiver):
-        for stream in receiver._streams.values():   # bound the codec's functions at start-up
-            stream.decode_checked = stream.codec.decode_checked
-            stream.crc = stream.codec.crc
+        for stream in receiver._streams.values():   # the codec's checks, generated at start-up
+            stream.verify = clocks.wrap_codec(stream.verify)
     clock = time.perf_counter_ns
     step, handle, release = host.step, emulator.handle, emulator.release
     model_step = emulator.model.step
