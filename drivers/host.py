@@ -27,7 +27,8 @@ import can
 from drivers.errors import ProtocolError
 
 from drivers.codec import Codec, Values
-from drivers.mapping import DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping, load_mapping
+from drivers.mapping import (COMMAND_VALUES, DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping,
+                             load_mapping)
 from drivers.node import Node
 from drivers.plausibility import Bound, Compiled, Proportional, Rule, Step
 from drivers.receiver import CommandWindow, Verdict
@@ -301,8 +302,7 @@ class HostDrivers(Node):
         """Precomputed for one command frame: its constants and (signal, argument index, n) of
         the wrapping counters (n: modulus), the scaled values (n: SI→DBC factor) and, without n,
         the values sent as they are (split so that encoding a tick tests nothing)."""
-        order = {"tick": 0, "speed_ref": 1, "tl": 2, "drive_enable": 3, "load_enable": 4,
-                 "ftc_enable": 5}
+        order = {name: i for i, name in enumerate(COMMAND_VALUES)}
         wrapped, scaled, plain = [], [], []
         for b in self.mapping.command:
             if b.frame == frame:
@@ -317,25 +317,21 @@ class HostDrivers(Node):
                 tuple(plain))
 
     def _command_sender(self, plan):
-        """``send(args) -> can.Message``: :meth:`_encode` of a plan with its values given to the
-        frame's packer in the plan's order instead of a dict (built once; the command goes out
-        every tick)."""
+        """``send(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable) -> can.Message``:
+        :meth:`_encode` of a plan with its values given to the frame's packer in the plan's
+        order instead of a dict (source generated once; the command goes out every tick)."""
         frame, constants, wrapped, scaled, plain = plan
         order = (*constants, *(w[0] for w in wrapped), *(c[0] for c in scaled),
                  *(p[0] for p in plain))
-        send = self._sender(frame, order)
-        fixed = tuple(constants.values())
-
-        def command(args):
-            values = list(fixed)
-            for _, index, modulus in wrapped:
-                values.append(args[index] % modulus)
-            for _, index, factor in scaled:
-                values.append(args[index] * factor)
-            for _, index in plain:
-                values.append(args[index])
-            return send(*values)
-        return command
+        names = COMMAND_VALUES
+        args = [*(f"{names[i]} % {modulus!r}" for _, i, modulus in wrapped),
+                *(f"{names[i]} * {factor!r}" for _, i, factor in scaled),
+                *(names[i] for _, i in plain)]
+        source = f"def command({', '.join(names)}):\n" \
+                 f"    return _send(*_fixed, {', '.join(args)})\n"
+        ns = {"_send": self._sender(frame, order), "_fixed": tuple(constants.values())}
+        exec(compile(source, f"<command {frame}>", "exec"), ns)  # noqa: S102 (own source)
+        return ns["command"]
 
     # -- transmit ----------------------------------------------------------------------------
     def command_payloads(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
@@ -383,7 +379,7 @@ class HostDrivers(Node):
         if self._single is None:
             raise ProtocolError(None, "this mapping spreads the command over several frames: "
                                       "use command_payloads()")
-        msg = self._send_command((tick, speed_ref, tl, drive_enable, load_enable, ftc_enable))
+        msg = self._send_command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)
         self.note_sent(tick)
         return msg
 
