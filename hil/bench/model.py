@@ -46,6 +46,7 @@ def build_frozen(cls, **fields):
 
 
 _DRIVE_MODES = tuple(DriveMode)
+_REST = DriveState()              # the drive's state fields a mechanical tick leaves at rest
 _LOAD_MODES = tuple(LoadMode)
 
 __all__ = ["BenchCommand", "BenchState", "DriveFeedback", "LoadFeedback", "BenchFeedback",
@@ -209,15 +210,18 @@ class BenchModel:
             torque = t_ref * RippleTable.shape(c, p * theta)
         iqm, iqs = d.ideal_iq(t_ref)
         pcu = self.params.pmsm.rs * (iqm * iqm + iqs * iqs)       # healthy-current estimate
-        dx = DriveState(speed_int=speed_int, t_ref=t_ref, torque=torque,
-                        temp=d.thermal_step(s.drive.temp, pcu), mode=mode,
-                        energy_in=s.drive.energy_in)
+        # no currents or current-loop integrators in this mode: they stay at rest
+        dx = build_frozen(DriveState, i=_REST.i, speed_int=speed_int, dq_int=_REST.dq_int,
+                          nat_int=_REST.nat_int, t_ref=t_ref, torque=torque,
+                          temp=d.thermal_step(s.drive.temp, pcu), mode=mode,
+                          energy_in=s.drive.energy_in)
         ia = -tl / dc.kphi
         va = dc.kphi * 0.5 * (s.omega + omega) + dc.ra * ia
-        lx = LoadState(ia=ia, va=va, mode=LoadMode.RUN if cmd.load_enable else LoadMode.OFF,
-                       energy_returned=s.load.energy_returned - va * ia * self.dt)
-        state = BenchState(k=s.k + 1, omega=omega, theta=theta, torque=torque, load_torque=tl,
-                           drive=dx, load=lx)
+        lx = build_frozen(LoadState, ia=ia, integral=0.0, va=va,
+                          mode=LoadMode.RUN if cmd.load_enable else LoadMode.OFF,
+                          energy_returned=s.load.energy_returned - va * ia * self.dt)
+        state = build_frozen(BenchState, k=s.k + 1, omega=omega, theta=theta, torque=torque,
+                             load_torque=tl, drive=dx, load=lx)
         return state, self._feedback(state, mask, iqm, iqs)
 
     def ripple_table(self, mask: int) -> RippleTable:
