@@ -36,6 +36,7 @@ from drivers.receiver import CommandWindow, Verdict
 DEFAULT_TIMEOUT_TICKS = 3
 # SocketCAN can_id flags (linux/can.h), part of what HOST_RECEIPT.LastDigest covers
 _EFF_FLAG, _RTR_FLAG, _ERR_FLAG = 0x80000000, 0x40000000, 0x20000000
+_GOOD = Verdict.GOOD
 
 
 def frame_digest(msg) -> int:
@@ -133,9 +134,31 @@ class _Controller:
         self._converted = {f: tuple((b.domain, b.signal, _conversion(b)) for b in bindings
                                     if b.frame == f and _conversion(b) is not None)
                            for f in self.frames}
+        self.ingests = {f: self._ingester(f) for f in self.frames}
+
+    def _ingester(self, frame: str):
+        """``ingest(values, tick)`` of ``frame`` (:meth:`ingest`'s reference), generated once
+        from its bindings: one assignment per value, no loop over them."""
+        ns = {"ctl": self, "_values": self.values, "_ticks": self.ticks, "si": self.si}
+        lines = ["def ingest(values, tick):", f"    _values[{frame!r}] = values",
+                 f"    _ticks[{frame!r}] = tick"]
+        lines += [f"    si[{domain!r}] = values[{signal!r}] * {to_si!r}"
+                  for domain, signal, to_si in self._scaled[frame]]
+        for i, (domain, signal, convert) in enumerate(self._converted[frame]):
+            ns[f"_convert{i}"] = convert
+            lines.append(f"    si[{domain!r}] = _convert{i}(values[{signal!r}])")
+        if frame == self.main:
+            lines.append("    ctl.main_tick = tick")
+        echo = self.echo
+        if echo is not None and frame == echo.frame:
+            lines.append(f"    ctl.answered_tick = tick - ((tick - int(values[{echo.signal!r}])) "
+                         f"% {echo.modulus!r})")
+        exec(compile("\n".join(lines) + "\n", f"<ingest {frame}>", "exec"), ns)  # noqa: S102
+        return ns["ingest"]
 
     def ingest(self, frame: str, values: Values, tick: int) -> None:
-        """A good ``frame`` with DBC ``values`` arrived at ``tick``: keep it, in SI."""
+        """A good ``frame`` with DBC ``values`` arrived at ``tick``: keep it, in SI (the
+        per-frame path calls the generated ``ingests[frame]``, which does the same)."""
         self.values[frame] = values
         self.ticks[frame] = tick
         si = self.si
@@ -223,6 +246,9 @@ class HostDrivers(Node):
         for ctl in (self.drive, self.load):
             for f in ctl.frames:
                 self._owners[f].append(ctl)
+        # per consumed frame, what takes it in: its controllers' generated ingests
+        self._ingests = {f: tuple(ctl.ingests[f] for ctl in owners)
+                         for f, owners in self._owners.items()}
         self._plans = [self._plan(frame) for frame in self.mapping.command_frames]
         self._single = self._plans[0] if len(self._plans) == 1 else None
         self._send_command = self._command_sender(self._single) if self._single else None
@@ -428,9 +454,12 @@ class HostDrivers(Node):
         self.last_drained = msg
         reception = self.receiver.classify(msg, tick)   # Node.receive, its hook inlined
         self.last_reception = reception
-        if reception.verdict is Verdict.GOOD:
-            self._on_good(reception.frame, reception.values, tick)
-        return reception.verdict
+        verdict = reception.verdict
+        if verdict is _GOOD:
+            values = reception.values
+            for ingest in self._ingests[reception.frame]:
+                ingest(values, tick)
+        return verdict
 
     def _on_good(self, frame: str, values: Values, tick: int) -> None:
         for ctl in self._owners[frame]:
