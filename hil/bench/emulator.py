@@ -155,12 +155,12 @@ class Emulator:
         try:
             return self.node.answer(
                 cmd_tick,
-                drive=dict(speed=d.speed, torque=d.torque, state=state,
-                           open_phase_mask=mask, ftc_active=d.ftc_active),
-                load=dict(i_a=ld.armature_current, v_a=ld.armature_voltage,
-                          torque=ld.load_torque, state=load_state),
-                drive_slow=dict(iq_main=d.iq_main, iq_sec=d.iq_sec, v_dc=d.udc,
-                                winding_temp=d.winding_temp))
+                {"speed": d.speed, "torque": d.torque, "state": state,
+                 "open_phase_mask": mask, "ftc_active": d.ftc_active},
+                {"i_a": ld.armature_current, "v_a": ld.armature_voltage,
+                 "torque": ld.load_torque, "state": load_state},
+                {"iq_main": d.iq_main, "iq_sec": d.iq_sec, "v_dc": d.udc,
+                 "winding_temp": d.winding_temp})
         except EncodeError as exc:  # a model value the protocol cannot carry: say nothing false
             self.counts.unsendable += 1
             self.counts.log.append((cmd_tick, f"feedback not sendable: {exc}"))
