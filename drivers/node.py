@@ -88,7 +88,7 @@ class Node:
         def send_counted(*values):
             counter = entry[1]
             payload = pack(counter, *values)
-            entry[1] = next_counter(counter, modulus)   # only once the frame was encoded
+            entry[1] = (counter + 1) % modulus   # e2e.next_counter; only once encoded
             return message(arbitration_id=frame_id, data=payload, is_extended_id=False,
                            dlc=len(payload), check=False)
         return send_counted
