@@ -12,6 +12,10 @@ Domain values are SI (rad/s, N·m, A, V); the conversion to the DBC's units is d
 unit strings (:mod:`drivers.si`) through a :class:`~drivers.mapping.DriverMapping` (the bench's
 own by default, another bench's from a YAML file). A controller is ``LOST`` when the last good
 frame of its main (fastest) feedback frame is older than ``timeout_ticks`` × that frame's period.
+
+The command and the feedback frames pass every tick, so what the mapping makes of them (the
+command's arguments, each feedback value's conversion to SI) is generated once as Python
+source, like the codec's packers; the dict-based methods stay the reference.
 """
 
 from __future__ import annotations

@@ -38,6 +38,10 @@ desynchronise the real stream); rule 10 comes after it, so a duplicated or reord
 keeps its counter class. What was sent is :class:`CommandWindow`, kept by the sender
 (``drivers.host.HostDrivers``): the rule depends only on the node's own commands, never on a
 clock, so a replay of a recording classifies alike.
+
+Every frame at both ends of the link passes :meth:`Receiver.classify` every tick, so it is kept
+light: rules 4 to 6 are one function per frame generated from the DBC
+(:meth:`drivers.codec.FrameCodec.verifier`), the rest is written once, below.
 """
 
 from __future__ import annotations
