@@ -147,7 +147,8 @@ class BenchNode(Node):
         except ValueError:
             return lambda cmd_tick, drive, load: self._frame(
                 frame, self.feedback_values(frame, cmd_tick, drive, load))
-        source = f"def fill(cmd_tick, drive, load):\n    return _send({''.join(a + ', ' for a in args)}*_rest)\n"
+        call = ", ".join((*args, "*_rest"))
+        source = f"def fill(cmd_tick, drive, load):\n    return _send({call})\n"
         exec(compile(source, f"<feedback {frame}>", "exec"), ns)  # noqa: S102 (own source)
         return ns["fill"]
 
