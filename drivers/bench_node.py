@@ -100,6 +100,7 @@ class BenchNode(Node):
         # what each command value is taken from: (frame, signal, domain, dimensionless, to_si)
         self._takes = tuple((b.frame, b.signal, b.domain, b.domain in DIMENSIONLESS, b.to_si)
                             for b in m.command if b.domain != "tick")
+        self._command_of = self._command_builder()
         self._frame_of = {(section, b.domain): b.frame for section in ("drive", "load")
                           for b in getattr(m, section)}
         self.command: HostCommand | None = None
@@ -184,8 +185,29 @@ class BenchNode(Node):
                 comm_param=int(values["CommParam"]), comm_duration=int(values["CommDuration"]),
                 open_phase_mask=int(values["OpenPhaseMask"]) if values["ApplyPhaseMask"] else None))
 
+    def _command_builder(self):
+        """``command(values, tick) -> HostCommand`` from the one frame a command is carried in
+        (with its tick), generated once from the mapping: :meth:`_assemble`'s values without
+        its loop. None for a command spread over frames or without a tick (the loop then)."""
+        t = self._tick
+        if len(self._command_frames) != 1 or t is None:
+            return None
+        expr = {d: repr(x) for d, x in _OFF.items()}   # what no binding fills
+        for _, signal, domain, dimensionless, to_si in self._takes:
+            expr[domain] = f"_bool(v[{signal!r}])" if dimensionless \
+                else f"v[{signal!r}] * {to_si!r}"
+        args = ", ".join(expr[d] for d in HostCommand._fields[2:])
+        source = (f"def command(v, tick):\n"
+                  f"    return _HostCommand(int(v[{t.signal!r}]), tick, {args})\n")
+        ns = {"_HostCommand": HostCommand, "_bool": bool}
+        exec(compile(source, "<command of the bench node>", "exec"), ns)  # noqa: S102 (own source)
+        return ns["command"]
+
     def _assemble(self, tick: int) -> HostCommand:
         """The command of the frames received so far (SI), its last frame just arrived."""
+        if self._command_of is not None:
+            self._commands += 1
+            return self._command_of(self._parts[self._sync], tick)
         v = dict(_OFF)
         parts = self._parts
         for frame, signal, domain, dimensionless, to_si in self._takes:

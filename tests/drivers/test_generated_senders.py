@@ -94,3 +94,13 @@ def test_the_generated_ingest_takes_in_what_the_reference_ingest_does():
                 ctl.main_tick, ctl.answered_tick = before[1:]
                 ctl.ingest(frame, values, tick)
                 assert generated == (dict(ctl.si), ctl.main_tick, ctl.answered_tick), frame
+
+
+def test_the_generated_command_of_the_bench_node_is_the_assembled_one():
+    host, generated, reference = HostDrivers(), BenchNode(), BenchNode()
+    reference._command_of = None                          # BenchNode._assemble's loop
+    for k, args in enumerate(_commands(random.Random(4))):
+        msg = host.command(*args)
+        for node in (generated, reference):
+            node.receive(msg, k)
+        assert generated.command is not None and generated.command == reference.command, args
