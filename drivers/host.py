@@ -12,6 +12,10 @@ Domain values are SI (rad/s, N·m, A, V); the conversion to the DBC's units is d
 unit strings (:mod:`enps_drivers.si`) through a :class:`~enps_drivers.mapping.DriverMapping` (the bench's
 own by default, another bench's from a YAML file). A controller is ``LOST`` when the last good
 frame of its main (fastest) feedback frame is older than ``timeout_ticks`` × that frame's period.
+
+The command and the feedback frames pass every tick, so what the mapping makes of them (the
+command's arguments, each feedback value's conversion to SI) is generated once as Python
+source, like the codec's packers; the dict-based methods stay the reference.
 """
 
 from __future__ import annotations
@@ -27,7 +31,8 @@ import can
 from enps_drivers.errors import ProtocolError
 
 from enps_drivers.codec import Codec, Values
-from enps_drivers.mapping import DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping, load_mapping
+from enps_drivers.mapping import (COMMAND_VALUES, DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping,
+                             load_mapping)
 from enps_drivers.node import Node
 from enps_drivers.plausibility import Bound, Compiled, Proportional, Rule, Step
 from enps_drivers.receiver import CommandWindow, Verdict
@@ -35,6 +40,7 @@ from enps_drivers.receiver import CommandWindow, Verdict
 DEFAULT_TIMEOUT_TICKS = 3
 # SocketCAN can_id flags (linux/can.h), part of what HOST_RECEIPT.LastDigest covers
 _EFF_FLAG, _RTR_FLAG, _ERR_FLAG = 0x80000000, 0x40000000, 0x20000000
+_GOOD = Verdict.GOOD
 
 
 def frame_digest(msg) -> int:
@@ -132,9 +138,31 @@ class _Controller:
         self._converted = {f: tuple((b.domain, b.signal, _conversion(b)) for b in bindings
                                     if b.frame == f and _conversion(b) is not None)
                            for f in self.frames}
+        self.ingests = {f: self._ingester(f) for f in self.frames}
+
+    def _ingester(self, frame: str):
+        """``ingest(values, tick)`` of ``frame`` (:meth:`ingest`'s reference), generated once
+        from its bindings: one assignment per value, no loop over them."""
+        ns = {"ctl": self, "_values": self.values, "_ticks": self.ticks, "si": self.si}
+        lines = ["def ingest(values, tick):", f"    _values[{frame!r}] = values",
+                 f"    _ticks[{frame!r}] = tick"]
+        lines += [f"    si[{domain!r}] = values[{signal!r}] * {to_si!r}"
+                  for domain, signal, to_si in self._scaled[frame]]
+        for i, (domain, signal, convert) in enumerate(self._converted[frame]):
+            ns[f"_convert{i}"] = convert
+            lines.append(f"    si[{domain!r}] = _convert{i}(values[{signal!r}])")
+        if frame == self.main:
+            lines.append("    ctl.main_tick = tick")
+        echo = self.echo
+        if echo is not None and frame == echo.frame:
+            lines.append(f"    ctl.answered_tick = tick - ((tick - int(values[{echo.signal!r}])) "
+                         f"% {echo.modulus!r})")
+        exec(compile("\n".join(lines) + "\n", f"<ingest {frame}>", "exec"), ns)  # noqa: S102
+        return ns["ingest"]
 
     def ingest(self, frame: str, values: Values, tick: int) -> None:
-        """A good ``frame`` with DBC ``values`` arrived at ``tick``: keep it, in SI."""
+        """A good ``frame`` with DBC ``values`` arrived at ``tick``: keep it, in SI (the
+        per-frame path calls the generated ``ingests[frame]``, which does the same)."""
         self.values[frame] = values
         self.ticks[frame] = tick
         si = self.si
@@ -222,6 +250,9 @@ class HostDrivers(Node):
         for ctl in (self.drive, self.load):
             for f in ctl.frames:
                 self._owners[f].append(ctl)
+        # per consumed frame, what takes it in: its controllers' generated ingests
+        self._ingests = {f: tuple(ctl.ingests[f] for ctl in owners)
+                         for f, owners in self._owners.items()}
         self._plans = [self._plan(frame) for frame in self.mapping.command_frames]
         self._single = self._plans[0] if len(self._plans) == 1 else None
         self._send_command = self._command_sender(self._single) if self._single else None
@@ -301,8 +332,7 @@ class HostDrivers(Node):
         """Precomputed for one command frame: its constants and (signal, argument index, n) of
         the wrapping counters (n: modulus), the scaled values (n: SI→DBC factor) and, without n,
         the values sent as they are (split so that encoding a tick tests nothing)."""
-        order = {"tick": 0, "speed_ref": 1, "tl": 2, "drive_enable": 3, "load_enable": 4,
-                 "ftc_enable": 5}
+        order = {name: i for i, name in enumerate(COMMAND_VALUES)}
         wrapped, scaled, plain = [], [], []
         for b in self.mapping.command:
             if b.frame == frame:
@@ -317,25 +347,21 @@ class HostDrivers(Node):
                 tuple(plain))
 
     def _command_sender(self, plan):
-        """``send(args) -> can.Message``: :meth:`_encode` of a plan with its values given to the
-        frame's packer in the plan's order instead of a dict (built once; the command goes out
-        every tick)."""
+        """``send(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable) -> can.Message``:
+        :meth:`_encode` of a plan with its values given to the frame's packer in the plan's
+        order instead of a dict (source generated once; the command goes out every tick)."""
         frame, constants, wrapped, scaled, plain = plan
         order = (*constants, *(w[0] for w in wrapped), *(c[0] for c in scaled),
                  *(p[0] for p in plain))
-        send = self._sender(frame, order)
-        fixed = tuple(constants.values())
-
-        def command(args):
-            values = list(fixed)
-            for _, index, modulus in wrapped:
-                values.append(args[index] % modulus)
-            for _, index, factor in scaled:
-                values.append(args[index] * factor)
-            for _, index in plain:
-                values.append(args[index])
-            return send(*values)
-        return command
+        names = COMMAND_VALUES
+        args = [*(f"{names[i]} % {modulus!r}" for _, i, modulus in wrapped),
+                *(f"{names[i]} * {factor!r}" for _, i, factor in scaled),
+                *(names[i] for _, i in plain)]
+        source = f"def command({', '.join(names)}):\n" \
+                 f"    return _send(*_fixed, {', '.join(args)})\n"
+        ns = {"_send": self._sender(frame, order), "_fixed": tuple(constants.values())}
+        exec(compile(source, f"<command {frame}>", "exec"), ns)  # noqa: S102 (own source)
+        return ns["command"]
 
     # -- transmit ----------------------------------------------------------------------------
     def command_payloads(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
@@ -383,7 +409,7 @@ class HostDrivers(Node):
         if self._single is None:
             raise ProtocolError(None, "this mapping spreads the command over several frames: "
                                       "use command_payloads()")
-        msg = self._send_command((tick, speed_ref, tl, drive_enable, load_enable, ftc_enable))
+        msg = self._send_command(tick, speed_ref, tl, drive_enable, load_enable, ftc_enable)
         self.note_sent(tick)
         return msg
 
@@ -432,9 +458,12 @@ class HostDrivers(Node):
         self.last_drained = msg
         reception = self.receiver.classify(msg, tick)   # Node.receive, its hook inlined
         self.last_reception = reception
-        if reception.verdict is Verdict.GOOD:
-            self._on_good(reception.frame, reception.values, tick)
-        return reception.verdict
+        verdict = reception.verdict
+        if verdict is _GOOD:
+            values = reception.values
+            for ingest in self._ingests[reception.frame]:
+                ingest(values, tick)
+        return verdict
 
     def _on_good(self, frame: str, values: Values, tick: int) -> None:
         for ctl in self._owners[frame]:
