@@ -34,6 +34,7 @@ from hil.session.config import open_session
 from hil.session.lockstep import run_sil
 
 CYCLE = "maneuver_120s"
+PAGE = Path("docs/measurements/tick-cost.md")
 QUICK_S = 15.0       # simulated seconds in --quick
 TARGETS = {"healthy": 20.0, "phase 1 open, before reconfiguration": 15.0}
 PARTS = ("host tick", "codec", "emulator node", "bench model", "lockstep loop")
@@ -199,15 +200,13 @@ def run_cases(duration) -> dict:
     return result
 
 
-def side_by_side(now: dict, before: dict | None) -> str:
+def _table(now: dict, before: dict | None) -> list[list[str]]:
+    """Header row, then one row per figure: each case's "before" and "now" columns."""
     keys = ["real-time × (wall)", "real-time × (CPU)", "CPU µs per tick, untouched run",
             *PARTS, "sum of the parts"]
     head = ["per tick (µs, medians) / real time ×"]
     for case in now:
-        if before is not None:
-            head += [f"{case}: before", "now"]
-        else:
-            head.append(case)
+        head += [f"{case}: before", "now"] if before is not None else [case]
     body = []
     for key in keys:
         row = [key]
@@ -216,10 +215,22 @@ def side_by_side(now: dict, before: dict | None) -> str:
                 row.append(f"{before.get(case, {}).get(key, float('nan')):.1f}")
             row.append(f"{got[key]:.1f}")
         body.append(row)
-    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+    return [head, *body]
+
+
+def side_by_side(now: dict, before: dict | None) -> str:
+    rows = _table(now, before)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     line = lambda r: "  ".join(c.ljust(widths[0]) if i == 0 else c.rjust(widths[i])  # noqa: E731
                                for i, c in enumerate(r))
-    return "\n".join([line(head), "  ".join("-" * w for w in widths), *map(line, body)])
+    return "\n".join([line(rows[0]), "  ".join("-" * w for w in widths), *map(line, rows[1:])])
+
+
+def markdown(now: dict, before: dict | None) -> str:
+    head, *body = _table(now, before)
+    return "\n".join(["| " + " | ".join(head) + " |",
+                      "| --- |" + " ---: |" * (len(head) - 1),
+                      *("| " + " | ".join(r) + " |" for r in body)])
 
 
 def main(argv=None) -> int:
@@ -228,6 +239,8 @@ def main(argv=None) -> int:
     ap.add_argument("--save", type=Path, metavar="FILE.json", help="keep this run's figures")
     ap.add_argument("--against", type=Path, metavar="FILE.json",
                     help="print a saved run's figures beside this one's")
+    ap.add_argument("--write", type=Path, nargs="?", const=PAGE, default=None, metavar="PAGE",
+                    help=f"also write the table to PAGE (default {PAGE})")
     args = ap.parse_args(argv)
     before = json.loads(args.against.read_text()) if args.against else None
     now = run_cases(QUICK_S if args.quick else None)
@@ -236,8 +249,19 @@ def main(argv=None) -> int:
     print(f"hil sil {CYCLE}{f' (first {QUICK_S:g} s)' if args.quick else ''}, electrical bench; "
           f"targets: {', '.join(f'{c} ≥ {t:g}×' for c, t in TARGETS.items())}")
     print(side_by_side(now, before))
-    print("The clocked run's parts include the clocks' own cost; the untouched run's CPU per "
-          "tick is the cost without them.")
+    note = ("The clocked run's parts include the clocks' own cost; the untouched run's CPU per "
+            "tick is the cost without them.")
+    print(note)
+    if args.write is not None:
+        from hil.lab.benchmarks import write_page
+        command = " ".join(["python -m hil.lab.bench_lockstep", *(argv if argv is not None
+                                                                   else sys.argv[1:])])
+        title = f"hil sil {CYCLE}{f' (first {QUICK_S:g} s)' if args.quick else ''}, electrical bench"
+        targets = ", ".join(f"{c} ≥ {t:g}×" for c, t in TARGETS.items())
+        before_text = (f"\"before\" is `{args.against.name}`, saved by this script with `--save` "
+                       "on an earlier tree. " if before is not None else "")
+        write_page(args.write, f"The cost of one lockstep tick: {title}", command,
+                   f"Targets: {targets}. {before_text}{note}\n\n{markdown(now, before)}")
     return 0
 
 
