@@ -141,6 +141,12 @@ class BenchModel:
         """The bench at rest (or spinning freely at ``omega``), both controllers off."""
         return BenchState(omega=omega, drive=self.drive.reset(), load=self.load.reset())
 
+    def warm_up(self) -> None:
+        """Compile the electrical kernel now (numba, or load it from its cache), so that a
+        process on a bus does not spend its first tick on it (some 20 s with an empty cache);
+        the tick stepped here is thrown away."""
+        self.step(self.reset(), BenchCommand())
+
     def step(self, s: BenchState, cmd: BenchCommand, open_phase_mask: int = 0
              ) -> tuple[BenchState, BenchFeedback]:
         """One host tick: the new state and the controllers' feedback at its end."""

@@ -77,6 +77,7 @@ def run(args) -> int:
     mapping = load_mapping(mapping_path(args.mapping, resolve(args.host, "")))
     emulator = emulator_for(mapping, bench, dt, accept_bench_ctrl=args.accept_bench_ctrl,
                             protocol_version=args.answer_protocol)
+    emulator.model.warm_up()            # before "on": the first command must not wait for it
     node = emulator.node
     consumed = [node.codec[name].frame_id for name in node.consumes]
     if mapping.cia402 is not None:      # the DC load as a CiA 402 node (docs/design/cia402.md)

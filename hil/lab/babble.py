@@ -286,7 +286,8 @@ def _host_profile(tmp: Path, rate: float, link_timeout_ticks: int | None = None,
     return path
 
 
-def _wait_line(proc_log: Path, text: str, timeout: float = 30.0) -> None:
+def _wait_line(proc_log: Path, text: str, timeout: float = 120.0) -> None:
+    """Wait for ``text`` in a log (``hil bench`` compiles its kernel before it says it is on)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if proc_log.exists() and text in proc_log.read_text(errors="replace"):

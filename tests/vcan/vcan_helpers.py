@@ -57,8 +57,10 @@ class Background:
     def output(self) -> str:
         return self.log.read_text(errors="replace")
 
-    def wait_output(self, pattern: str, timeout: float = 30.0) -> re.Match:
-        """Wait for ``pattern`` (a regex) in the output; fail if the process ends first."""
+    def wait_output(self, pattern: str, timeout: float = 120.0) -> re.Match:
+        """Wait for ``pattern`` (a regex) in the output; fail if the process ends first. The
+        default allows ``hil bench`` to compile the bench kernel before it says it is on (some
+        20 s with numba's cache empty, more on the guest's one CPU beside a busy host)."""
         def found():
             match = re.search(pattern, self.output(), re.M)
             if not match and self.proc.poll() is not None:
