@@ -7,11 +7,13 @@ pairs come from the profiles."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
 
 from hil.bench.emulator import Emulator
+from hil.cli import main
 from hil.host.tick import HostTick
 from hil.machines.open_phase import DetectorParams, OpenPhaseDetector
 from hil.scenario import Event, Scenario
@@ -109,13 +111,19 @@ def test_no_false_trip_over_the_healthy_maneuver():
 
 
 @pytest.mark.slow
-def test_no_false_trip_over_the_healthy_full_cycle(request):
-    """The whole 45,000 s danish_seine cycle, electrical (an hour of a quiet core, hours on a
-    shared one): only when asked for with ``-m slow``, never in the default (CI) run."""
+def test_no_false_trip_over_the_healthy_full_cycle(request, tmp_path):
+    """The whole 45,000 s danish_seine cycle, electrical, with detection on, as the product runs
+    it (profiles/scenarios/healthy_detected.yaml): about an hour of a quiet core, so only when
+    asked for with ``-m slow``, never in the default (CI) run. Its run directory is the healthy
+    side of the faulty-cycle reports: keep it with ``--basetemp``."""
     expr = request.config.getoption("markexpr") or ""
     if "slow" not in expr or "not slow" in expr:
         pytest.skip("the whole cycle takes an hour or more: run with -m slow")
-    scenario = Scenario("healthy detected", "no faults", (), "detected")
-    host, emulator = _sil(scenario, None, cycle="danish_seine")
-    assert host.mode.name == "SAFE" and not host.failed
-    assert emulator.detector.detected_at == {}
+    out = tmp_path / "healthy_detected"
+    code = main(["sil", "--cycle", "danish_seine", "--scenario", "healthy_detected",
+                 "--out", str(out)])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 0 and summary["final_mode"] == "SAFE" and not summary["failed"], summary["reason"]
+    assert summary["ticks"] * DT >= 45_000.0          # the cycle's length (profiles/cycles)
+    detections = [text for _, text in summary["emulator_events"] if "detected" in text]
+    assert detections == []
