@@ -88,7 +88,8 @@ def sil_run(session, args, out):
         raise ConfigError(session.scenario.name, "reconfiguration", "detected needs the electrical "
                           "bench model (the mechanical mode has no phase currents to detect "
                           "from): drop --mechanical or schedule the reconfiguration")
-    host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration)
+    host = HostTick(settings, session.plant, session.cycle, session.scenario, duration=args.duration,
+                    receipts=args.trace)
     if host.harness is None and any(e.open_phases or e.close_phases or e.comm
                                     for e in session.scenario.events):
         raise ConfigError(args.scenario, "events", f"{settings.mapping.protocol.path.name} has no "

@@ -77,7 +77,9 @@ class HostTick:
 
     def __init__(self, settings: HostSettings, plant: ShipPlant, cycle: Cycle,
                  scenario: Scenario = NO_FAULTS, drivers: HostDrivers | None = None,
-                 inject: bool = True, duration: float | None = None):
+                 inject: bool = True, duration: float | None = None, receipts: bool = True):
+        """``receipts``: send HOST_RECEIPT each tick, for whatever records the bus; a lockstep
+        run that records no trace has nothing to read them (the emulator ignores them)."""
         self.s = settings
         self.plant = plant
         self.cycle = cycle
@@ -87,6 +89,7 @@ class HostTick:
         # a protocol without the emulator's fault-injection frame injects nothing, as a real bench
         self.harness = Harness(protocol) if inject and protocol.has(CONTROL_FRAME) else None
         self._n_commands = len(self.drivers.mapping.command_frames)
+        self._receipts = receipts
         self.supervisor = Supervisor(settings.supervisor, settings.dt)
         self.duration = min(duration, cycle.duration) if duration else cycle.duration
         self.emu = EmulationState()
@@ -199,9 +202,10 @@ class HostTick:
                 out += drivers.estops(ESTOP_REASONS.get(dec.code, "UNSPECIFIED"))
             elif self._mode == _FAULT and mode != _FAULT:  # the encoder refused a value
                 out += drivers.estops(ESTOP_REASONS.get(self.supervisor.code, "UNSPECIFIED"))
-        receipt = drivers.receipt(k)       # which frames this tick drained, for bus recorders
-        if receipt is not None:
-            out.insert(self._n_commands, receipt)   # right after the command frame(s)
+        if self._receipts:                 # which frames this tick drained, for bus recorders
+            receipt = drivers.receipt(k)
+            if receipt is not None:
+                out.insert(self._n_commands, receipt)   # right after the command frame(s)
         out += drivers.link_frames(k)      # another protocol's (CiA 402: RPDO, SYNC), last
 
         row = None

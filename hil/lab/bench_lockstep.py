@@ -47,7 +47,8 @@ def _pieces(case: str, duration):
     session = open_session(cycle=CYCLE, duration=duration)
     scenario = session.scenario if case == "healthy" else OPEN_BEFORE_FTC
     s = session.settings
-    host = HostTick(s, session.plant, session.cycle, scenario, duration=duration)
+    host = HostTick(s, session.plant, session.cycle, scenario, duration=duration,
+                    receipts=False)   # as hil sil without --trace
     emulator = Emulator(session.bench, s.dt, accept_bench_ctrl=True)
     return session, host, emulator, int((host.duration + 30.0) / s.dt)
 

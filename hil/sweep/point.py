@@ -44,7 +44,7 @@ def run_sil_point(inputs: dict) -> dict:
     session = _session(inputs)
     settings = dataclasses.replace(session.settings, signals_every=1)
     host = HostTick(settings, session.plant, session.cycle, session.scenario,
-                    duration=inputs["options"]["duration"])
+                    duration=inputs["options"]["duration"], receipts=False)
     emulator = Emulator(session.bench, settings.dt, accept_bench_ctrl=True,
                         mapping=settings.mapping)
     s = settings.supervisor
