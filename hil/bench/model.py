@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -74,6 +75,25 @@ class BenchState:
     load_torque: float = 0.0          # load torque at the tick end, N·m
     drive: DriveState = field(default_factory=DriveState)
     load: LoadState = field(default_factory=LoadState)
+
+
+class _PackedState(BenchState):
+    """A :class:`BenchState` from the compiled tick: its drive and load records are built from
+    the kernel's state vector ``_v`` when first read (a lockstep run steps from it without
+    reading them, and building them was a third of the tick's cost around the kernel)."""
+
+    @cached_property
+    def drive(self) -> DriveState:
+        v = self._v
+        return build_frozen(DriveState, i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
+                            nat_int=tuple(v[14:19]), t_ref=v[19], torque=v[20], temp=v[21],
+                            mode=_DRIVE_MODES[int(v[22])], energy_in=v[23])
+
+    @cached_property
+    def load(self) -> LoadState:
+        v = self._v
+        return build_frozen(LoadState, ia=v[24], integral=v[25], va=v[26],
+                            mode=_LOAD_MODES[int(v[27])], energy_returned=v[28])
 
 
 @dataclass(frozen=True)
@@ -130,7 +150,8 @@ class BenchModel:
             self._prm = kernel.params(self)
             self._tables = kernel.tables(self.drive)
         self._use_kernel = bool(compiled)
-        self._last: tuple = (None, None)             # (state, its kernel vector): no repacking
+        self._last = None         # the state the last compiled tick returned: its vector is _x
+        self._x = np.zeros(kernel.state_size)
         self._ripple: dict[int, RippleTable] = {}    # mechanical mode: fitted per open mask
 
     @property
@@ -173,28 +194,23 @@ class BenchModel:
 
     def _step_compiled(self, s: BenchState, cmd: BenchCommand, mask: int):
         """The same tick as :meth:`step` through the compiled kernel (state as one vector)."""
-        if s is self._last[0]:                  # the state the last tick returned: its vector
-            x = self._last[1].copy()
-        else:
+        x = self._x
+        if s is not self._last:   # not the state the last tick returned: pack it
             d, lo = s.drive, s.load
-            x = np.array((s.omega, s.theta, s.torque, s.load_torque, *d.i, d.speed_int,
-                          *d.dq_int, *d.nat_int, d.t_ref, d.torque, d.temp, d.mode, d.energy_in,
-                          lo.ia, lo.integral, lo.va, lo.mode, lo.energy_returned, 0.0, 0.0,
-                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+            x[:kernel.C_SPEED] = (s.omega, s.theta, s.torque, s.load_torque, *d.i, d.speed_int,
+                                  *d.dq_int, *d.nat_int, d.t_ref, d.torque, d.temp, d.mode,
+                                  d.energy_in, lo.ia, lo.integral, lo.va, lo.mode,
+                                  lo.energy_returned, 0.0, 0.0)
         x[kernel.C_SPEED:] = (cmd.speed_ref, cmd.tl_ref, cmd.drive_enable, cmd.load_enable,
                               cmd.ftc_enable,
                               math.nan if cmd.torque_ref is None else cmd.torque_ref, mask)
         kernel.bench_tick(x, self._prm, *self._tables)
         v = x.tolist()
-        dx = build_frozen(DriveState, i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
-                    nat_int=tuple(v[14:19]), t_ref=v[19], torque=v[20], temp=v[21],
-                    mode=_DRIVE_MODES[int(v[22])], energy_in=v[23])
-        lx = build_frozen(LoadState, ia=v[24], integral=v[25], va=v[26], mode=_LOAD_MODES[int(v[27])],
-                    energy_returned=v[28])
-        state = build_frozen(BenchState, k=s.k + 1, omega=v[0], theta=v[1], torque=v[2],
-                       load_torque=v[3], drive=dx, load=lx)
-        self._last = (state, x)
-        return state, self._feedback(state, mask, v[29], v[30])
+        state = build_frozen(_PackedState, k=s.k + 1, omega=v[0], theta=v[1], torque=v[2],
+                             load_torque=v[3], _v=v)
+        self._last = state
+        return state, self._report(state, mask, v[29], v[30], _DRIVE_MODES[int(v[22])], v[21],
+                                   v[24], v[26], _LOAD_MODES[int(v[27])])
 
     def _step_mechanical(self, s: BenchState, cmd: BenchCommand, mask: int):
         d = self.drive
@@ -273,12 +289,16 @@ class BenchModel:
 
     def _feedback(self, s: BenchState, mask: int, iqm: float, iqs: float) -> BenchFeedback:
         dx, lx = s.drive, s.load
+        return self._report(s, mask, iqm, iqs, dx.mode, dx.temp, lx.ia, lx.va, lx.mode)
+
+    def _report(self, s: BenchState, mask: int, iqm: float, iqs: float, drive_mode: DriveMode,
+                temp: float, ia: float, va: float, load_mode: LoadMode) -> BenchFeedback:
         return build_frozen(BenchFeedback, drive=build_frozen(
-            DriveFeedback, speed=s.omega, torque=s.torque, state=dx.mode, open_phase_mask=mask,
-            ftc_active=dx.mode is DriveMode.FTC, iq_main=iqm, iq_sec=iqs,
-            udc=self.params.pmsm.udc, winding_temp=dx.temp), load=build_frozen(
-            LoadFeedback, armature_current=lx.ia, load_torque=s.load_torque,
-            armature_voltage=lx.va, state=lx.mode))
+            DriveFeedback, speed=s.omega, torque=s.torque, state=drive_mode, open_phase_mask=mask,
+            ftc_active=drive_mode is DriveMode.FTC, iq_main=iqm, iq_sec=iqs,
+            udc=self.params.pmsm.udc, winding_temp=temp), load=build_frozen(
+            LoadFeedback, armature_current=ia, load_torque=s.load_torque, armature_voltage=va,
+            state=load_mode))
 
     @property
     def machine(self) -> PMSMParams:

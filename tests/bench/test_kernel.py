@@ -93,6 +93,25 @@ def test_compiled_kernel_equals_the_reference_averaged_vsi(kind):
 
 
 @needs_numba
+def test_compiled_tick_steps_from_any_state_not_only_the_last():
+    # the compiled model keeps the last state's vector and reuses it in place: stepping again
+    # from an older state (a second emulator's view, a test's branch) must repack that one
+    cmd = _schedule("one open, reconfigured")(4000)[0]
+    ref, fast = BenchModel(P, DT, compiled=False), BenchModel(P, DT, compiled=True)
+    r, f = ref.reset(), fast.reset()
+    for _ in range(500):
+        r, _ = ref.step(r, cmd, 1)
+        f, _ = fast.step(f, cmd, 1)
+    f_after, _ = fast.step(f, cmd, 1)            # the model moves on from f ...
+    fast.step(f_after, cmd, 1)
+    f_again, _ = fast.step(f, cmd, 1)            # ... then steps from f once more
+    r_after, _ = ref.step(r, cmd, 1)
+    assert _flat(f_again) == _flat(f_after)
+    assert all(math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9)
+               for a, b in zip(_flat(r_after).values(), _flat(f_again).values()))
+
+
+@needs_numba
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["one open, reconfigured", "two open, reconfigured"])
 def test_compiled_kernel_equals_the_reference_switching_vsi(kind):
