@@ -34,6 +34,7 @@ import can
 from enps_drivers.codec import Codec, Values
 from enps_drivers.dbc import COUNTER_SIGNAL
 from enps_drivers.faults import CONTROL_FRAME
+from enps_drivers.generated import define
 from enps_drivers.mapping import DIMENSIONLESS, DriverMapping, load_mapping
 from enps_drivers.node import Node
 
@@ -150,8 +151,7 @@ class BenchNode(Node):
                 frame, self.feedback_values(frame, cmd_tick, drive, load))
         call = ", ".join((*args, "*_rest"))
         source = f"def fill(cmd_tick, drive, load):\n    return _send({call})\n"
-        exec(compile(source, f"<feedback {frame}>", "exec"), ns)  # noqa: S102 (own source)
-        return ns["fill"]
+        return define(source, f"<feedback {frame}>", ns)["fill"]
 
     @staticmethod
     def _plan(section: str, b):
@@ -199,9 +199,8 @@ class BenchNode(Node):
         args = ", ".join(expr[d] for d in HostCommand._fields[2:])
         source = (f"def command(v, tick):\n"
                   f"    return _HostCommand(int(v[{t.signal!r}]), tick, {args})\n")
-        ns = {"_HostCommand": HostCommand, "_bool": bool}
-        exec(compile(source, "<command of the bench node>", "exec"), ns)  # noqa: S102 (own source)
-        return ns["command"]
+        return define(source, "<command of the bench node>",
+                      {"_HostCommand": HostCommand, "_bool": bool})["command"]
 
     def _assemble(self, tick: int) -> HostCommand:
         """The command of the frames received so far (SI), its last frame just arrived."""

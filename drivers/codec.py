@@ -22,6 +22,7 @@ from enps_drivers.errors import ProtocolError
 
 from enps_drivers import e2e
 from enps_drivers.dbc import CRC_SIGNAL, FrameSpec, Protocol, SignalSpec, load_protocol
+from enps_drivers.generated import define
 
 Values = dict[str, float]
 
@@ -103,8 +104,7 @@ class FrameCodec:
         self.fast = all(s.little_endian and not s.is_float for s in spec.signals) and spec.dlc <= 8
         self.source = self._generate() if self.fast else ""
         if self.fast:
-            ns = self._namespace()
-            exec(compile(self.source, f"<codec {spec.name}>", "exec"), ns)  # noqa: S102 (own source)
+            ns = define(self.source, f"<codec {spec.name}>", self._namespace())
             self.encode: Callable[[Mapping[str, float]], bytes] = ns["encode"]
             self.decode: Callable[[bytes], Values] = ns["decode"]
             self.decode_checked: Callable[[bytes], Values | None] = ns["decode_checked"]
@@ -188,9 +188,7 @@ class FrameCodec:
         lines += self._checked_lines("_out_of_range")
         ns = {"_t": e2e.CRC_TABLE, "_wrong_dlc": wrong_dlc, "_bad_crc": bad_crc,
               "_out_of_range": out_of_range}
-        exec(compile("\n".join(lines) + "\n", f"<codec {self.name} verify>", "exec"),  # noqa: S102
-             ns)
-        return ns["verify"]
+        return define("\n".join(lines) + "\n", f"<codec {self.name} verify>", ns)["verify"]
 
     def _pack_source(self, fname: str, order: tuple[str, ...],
                      divisors: Mapping[str, float] | None = None) -> str:
@@ -249,10 +247,8 @@ class FrameCodec:
                     values[n] = values[n] / k if k != 1.0 else values[n]
                 return self.encode_cantools(values)
             return pack
-        ns = self._namespace()
-        exec(compile(self._pack_source("pack", tuple(order), divisors),  # noqa: S102 (own source)
-                     f"<codec {self.name} packer>", "exec"), ns)
-        return ns["pack"]
+        return define(self._pack_source("pack", tuple(order), divisors),
+                      f"<codec {self.name} packer>", self._namespace())["pack"]
 
     def _namespace(self) -> dict[str, Any]:
         inputs = self.inputs

@@ -15,6 +15,8 @@ against published E2E profile 1 vectors.
 
 from __future__ import annotations
 
+from enps_drivers.generated import define
+
 POLYNOMIAL = 0x1D  # x^8 + x^4 + x^3 + x^2 + 1, SAE J1850
 
 
@@ -62,9 +64,7 @@ def p01_crc_function(data_id: int, crc_byte: int, length: int):
     Returns ``f(payload) -> int``; the per-tick path calls it, so it is built once per frame.
     """
     source = "def crc(p, t=_t):\n" + p01_crc_source(data_id, crc_byte, length) + "    return r\n"
-    namespace: dict = {"_t": _TABLE}
-    exec(compile(source, f"<p01 crc 0x{data_id:04X}>", "exec"), namespace)  # noqa: S102 (own source)
-    return namespace["crc"]
+    return define(source, f"<p01 crc 0x{data_id:04X}>", {"_t": _TABLE})["crc"]
 
 
 def p01_crc_source(data_id: int, crc_byte: int, length: int, indent: str = "    ") -> str:

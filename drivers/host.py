@@ -31,6 +31,7 @@ import can
 from enps_drivers.errors import ProtocolError
 
 from enps_drivers.codec import Codec, Values
+from enps_drivers.generated import define
 from enps_drivers.mapping import (COMMAND_VALUES, DRIVE_VALUES, LOAD_VALUES, Binding, DriverMapping,
                              load_mapping)
 from enps_drivers.node import Node
@@ -157,8 +158,7 @@ class _Controller:
         if echo is not None and frame == echo.frame:
             lines.append(f"    ctl.answered_tick = tick - ((tick - int(values[{echo.signal!r}])) "
                          f"% {echo.modulus!r})")
-        exec(compile("\n".join(lines) + "\n", f"<ingest {frame}>", "exec"), ns)  # noqa: S102
-        return ns["ingest"]
+        return define("\n".join(lines) + "\n", f"<ingest {frame}>", ns)["ingest"]
 
     def ingest(self, frame: str, values: Values, tick: int) -> None:
         """A good ``frame`` with DBC ``values`` arrived at ``tick``: keep it, in SI (the
@@ -360,8 +360,7 @@ class HostDrivers(Node):
         source = f"def command({', '.join(names)}):\n" \
                  f"    return _send(*_fixed, {', '.join(args)})\n"
         ns = {"_send": self._sender(frame, order), "_fixed": tuple(constants.values())}
-        exec(compile(source, f"<command {frame}>", "exec"), ns)  # noqa: S102 (own source)
-        return ns["command"]
+        return define(source, f"<command {frame}>", ns)["command"]
 
     # -- transmit ----------------------------------------------------------------------------
     def command_payloads(self, tick: int, speed_ref: float, tl: float, drive_enable: bool,
