@@ -54,3 +54,29 @@ def test_beside_a_run_that_is_not_emulated_says_so(sil_dir, simulate_dir, tmp_pa
     assert main(["report", str(sil_dir), "--beside", str(simulate_dir), "--no-reference",
                  "--out", str(out)]) == 0
     assert "not an emulated run" in out.read_text()
+
+
+def test_the_cycles_page_measures_each_run_and_draws_it_beside_the_healthy(
+        sil_dir, healthy_dir, tmp_path):
+    from hil.lab.faulty_cycles import main as cycles
+
+    page = tmp_path / "cycles.md"
+    assert cycles([str(healthy_dir), str(sil_dir), "--write", str(page)]) == 0
+    text = page.read_text()
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ")[1:] for line in text.splitlines()
+            if line.startswith("| ")}
+    # the scenario (tests/report/conftest.py): phase 1 opens at 5 s, reconfigured at 7 s
+    assert [c.strip(" |") for c in rows["fault at, s of the cycle"]] == ["–", "5.000"]
+    assert [c.strip(" |") for c in rows["fault to reconfiguration, ms"]] == ["–", "2000"]
+    scenario = load_run(sil_dir).summary["scenario"]
+    for stem in ("speed", "torque", "armature"):
+        assert (tmp_path / "cycles" / scenario / f"fault_{stem}.png").stat().st_size > 10_000
+        assert f"(cycles/{scenario}/fault_{stem}.png)" in text
+
+
+def test_the_cycles_page_refuses_a_run_that_is_not_emulated(simulate_dir, sil_dir, capsys):
+    from hil.lab.faulty_cycles import main as cycles
+
+    assert cycles([str(simulate_dir), str(sil_dir)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(simulate_dir) in err and "not an emulated run" in err
