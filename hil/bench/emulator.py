@@ -19,7 +19,6 @@ each command obeyed is logged.
 
 from __future__ import annotations
 
-import dataclasses
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -43,6 +42,7 @@ from hil.machines.open_phase import OpenPhaseDetector
 
 # what a latched controller reports (DBC State table): ESTOP, or FAULT after a command timeout
 _LATCH_STATE = {"ESTOP": "ESTOP", "WATCHDOG": "FAULT"}
+_OFF = BenchCommand()             # torque off, gates disabled
 
 
 @dataclass
@@ -117,7 +117,7 @@ class Emulator:
         if last is not None and tick - last > timeout_ticks and not self.latched:
             self.counts.watchdog_trips += 1
             self._latch("WATCHDOG", tick, f"no HOST_CMD for {tick - last} ticks: torque off, gates disabled")
-            self.state, self.fb = self.model.step(self.state, BenchCommand(), self.open_mask)
+            self.state, self.fb = self.model.step(self.state, _OFF, self.open_mask)
 
     # ---------------------------------------------------------------------------------------
     def _command(self, cmd: HostCommand, tick: int) -> list[can.Message]:
@@ -127,15 +127,15 @@ class Emulator:
             self.counts.log.append((tick, f"{self.latched} latch cleared by a disabled HOST_CMD"))
             self.latched = ""
         frames = self._answer(cmd.tick)
+        detector = self.detector
         if self.latched:
-            step = BenchCommand()
-        else:
+            step = _OFF
+        else:   # a detecting drive keeps its healthy references until it has found a phase open
             step = build_frozen(BenchCommand, speed_ref=cmd.speed_ref, tl_ref=cmd.tl,
                                 drive_enable=cmd.drive_enable, load_enable=cmd.load_enable,
-                                ftc_enable=cmd.ftc_enable, torque_ref=None)
-        detector = self.detector
-        if detector is not None and detector.mask == 0 and step.ftc_enable:
-            step = dataclasses.replace(step, ftc_enable=False)   # none found: healthy references
+                                ftc_enable=cmd.ftc_enable and (detector is None
+                                                               or detector.mask != 0),
+                                torque_ref=None)
         self.state, self.fb = self.model.step(self.state, step, self.open_mask)
         if detector is not None:
             found = detector.mask
@@ -146,7 +146,7 @@ class Emulator:
     def _answer(self, cmd_tick: int) -> list[can.Message]:
         fb = self.fb
         if fb is None:  # nothing stepped yet: at rest
-            self.state, fb = self.model.step(self.state, BenchCommand(), self.open_mask)
+            self.state, fb = self.model.step(self.state, _OFF, self.open_mask)
         d, ld = fb.drive, fb.load
         mask = d.open_phase_mask if self.detector is None else self.detector.mask
         latched = _LATCH_STATE.get(self.latched)
@@ -186,7 +186,7 @@ class Emulator:
     def torque_off(self, tick: int, text: str) -> None:
         """Latch torque off and the gates disabled, as firmware does when its bus fails."""
         self._latch("WATCHDOG", tick, text)
-        self.state, self.fb = self.model.step(self.state, BenchCommand(), self.open_mask)
+        self.state, self.fb = self.model.step(self.state, _OFF, self.open_mask)
 
     def _latch(self, why: str, tick: int, text: str) -> None:
         if why == "ESTOP":
