@@ -119,6 +119,9 @@ def beside_healthy(faulty: RunDir, healthy: RunDir, work: Path) -> list[Path]:
 
 def _events(run: RunDir) -> list[tuple[float, str]]:
     opened, ftc = fault_times(run)
+    if opened is not None and ftc is not None and 0.0 <= ftc - opened < 1.0:
+        # a drive's own detection: apart by less than a figure shows, one mark says both
+        return [(opened, f"fault, reconfigured {1e3 * (ftc - opened):.0f} ms later")]
     return [(t, label) for t, label in ((opened, "fault"), (ftc, "reconfigured")) if t is not None]
 
 
