@@ -33,6 +33,12 @@ def _time_axis(ax, t: np.ndarray) -> np.ndarray:
     return t
 
 
+def legend(ax, n_samples: int, **kwargs) -> None:
+    """The axes' legend; placed where it hides the fewest samples only when they are few
+    enough to search (matplotlib's "best" tests every one, and warns so on a whole cycle's 4.5 M)."""
+    ax.legend(loc="best" if n_samples <= 100_000 else "upper right", **kwargs)
+
+
 def time_figures(cols: Columns, out: Path, torque_base: float, title: str = "",
                  events: Sequence[tuple[float, str]] = ()) -> list[Path]:
     """One PNG per figure of §IV; torque in p.u. of ``torque_base`` (N·m)."""
@@ -47,7 +53,7 @@ def time_figures(cols: Columns, out: Path, torque_base: float, title: str = "",
         ax.set_ylabel(ylabel)
         ax.set_title(f"{title} — cf. paper {fig_no}" if title else f"cf. paper {fig_no}", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        legend(ax, cols["t_s"].size, fontsize=8)
         path = out / f"{stem}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.figures import _mark_events, _time_axis, plt
+from hil.figures import _mark_events, _time_axis, legend, plt
 from hil.report.rundir import RunDir
 from hil.session.config import session_from_manifest
 
@@ -82,7 +82,7 @@ def _panel(ax, cols, series, scale, events, long):
         ax.plot(x, f(cols) * scale, lw=0.9, label=label)
     _mark_events(ax, events, long)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    legend(ax, cols["t_s"].size, fontsize=7)
 
 
 FIGURES = (  # (stem, paper figures healthy/faulty, y label, [(label, column function)], base)
