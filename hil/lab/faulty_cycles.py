@@ -73,7 +73,7 @@ def _f(x, spec: str) -> str:
 def table(rows: list[dict]) -> str:
     lines = [
         ("ticks", lambda m: _f(m["ticks"], ",")),
-        ("wall time, min", lambda m: _f(m["wall_min"], ".1f")),
+        ("lockstep wall time, min", lambda m: _f(m["wall_min"], ".1f")),
         ("real-time factor (wall)", lambda m: _f(m["factor"], ".1f") + "×"),
         ("ended", lambda m: f"{m['end']}{' (failed)' if m['failed'] else ''}"),
         ("shaft against simulate: rms / max, % of rated speed",
@@ -112,8 +112,7 @@ def figures(healthy: RunDir, faulty: list[RunDir], where: Path, page: Path) -> s
 
 ABOUT = """\
 The paper's Figs. 20–28 over the whole 45,000 s danish_seine cycle, from electrical `hil sil`
-runs (host and software bench in lockstep through the codec), each run on its own core of this
-machine, two at a time. The healthy run has the drive's open-phase detection on, so it is also
+runs (host and software bench in lockstep through the codec). The healthy run has the drive's open-phase detection on, so it is also
 the run over which the detection must never trip; the faulty runs open their phases at the
 time their scenario states and reconfigure on the drive's own detection
 (profiles/scenarios/, docs/studies/faulty-cycle.md). In the figures the healthy run is on the
@@ -126,6 +125,8 @@ def main(argv=None) -> int:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("healthy", type=Path)
     ap.add_argument("faulty", type=Path, nargs="+")
+    ap.add_argument("--note", default="", help="how the runs were made (alone, side by side, "
+                    "beside what): their wall times are this machine's at the time")
     ap.add_argument("--write", type=Path, nargs="?", const=PAGE, default=None, metavar="PAGE",
                     help=f"write the page and its figures (default {PAGE})")
     args = ap.parse_args(argv)
@@ -146,7 +147,8 @@ def main(argv=None) -> int:
         from hil.lab.benchmarks import write_page
         where = args.write.with_suffix("")
         shutil.rmtree(where, ignore_errors=True)
-        body = f"{ABOUT}\n\n{text}\n\n{figures(healthy, faulty, where, args.write)}\n"
+        note = f"\n\n{args.note}" if args.note else ""
+        body = f"{ABOUT}\n\n{text}{note}\n\n{figures(healthy, faulty, where, args.write)}\n"
         command = " ".join(["python -m hil.lab.faulty_cycles",
                             *(argv if argv is not None else sys.argv[1:])])
         write_page(args.write, "The navigation cycle healthy and with open phases (paper Figs. "
