@@ -139,7 +139,8 @@ class Emulator:
         self.state, self.fb = self.model.step(self.state, step, self.open_mask)
         if detector is not None:
             found = detector.mask
-            if detector.sample(tick, self.state.drive.i, self.state.omega) != found:
+            if detector.sample(tick, self.model.phase_currents(self.state),
+                               self.state.omega) != found:
                 self.counts.log.append((tick, f"open-phase mask {detector.mask:05b} detected"))
         return frames
 

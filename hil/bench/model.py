@@ -212,6 +212,13 @@ class BenchModel:
         return state, self._report(state, mask, v[29], v[30], _DRIVE_MODES[int(v[22])], v[21],
                                    v[24], v[26], _LOAD_MODES[int(v[27])])
 
+    @staticmethod
+    def phase_currents(s: BenchState):
+        """The five phase currents at the end of ``s`` (A), read from the compiled tick's
+        vector when it has one, without building the drive's record (the detector's every tick)."""
+        v = s.__dict__.get("_v")
+        return s.drive.i if v is None else v[4:9]
+
     def _step_mechanical(self, s: BenchState, cmd: BenchCommand, mask: int):
         d = self.drive
         mode = d.mode_of(cmd.drive_enable, cmd.ftc_enable, mask)

@@ -112,6 +112,18 @@ def test_compiled_tick_steps_from_any_state_not_only_the_last():
 
 
 @needs_numba
+@pytest.mark.parametrize("compiled", [False, True])
+def test_phase_currents_are_the_drive_records(compiled):
+    # what the open-phase detector samples each tick, read without building the record
+    model = BenchModel(P, DT, compiled=compiled)
+    s, cmd = model.reset(), _schedule("one open")(3000)[0]
+    for _ in range(300):
+        s, _ = model.step(s, cmd, 1)
+    currents = list(model.phase_currents(s))
+    assert currents == list(s.drive.i) and currents[0] == 0.0 and max(map(abs, currents)) > 0.1
+
+
+@needs_numba
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["one open, reconfigured", "two open, reconfigured"])
 def test_compiled_kernel_equals_the_reference_switching_vsi(kind):
