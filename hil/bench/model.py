@@ -84,16 +84,18 @@ class _PackedState(BenchState):
 
     @cached_property
     def drive(self) -> DriveState:
-        v = self._v
-        return build_frozen(DriveState, i=tuple(v[4:9]), speed_int=v[9], dq_int=tuple(v[10:14]),
-                            nat_int=tuple(v[14:19]), t_ref=v[19], torque=v[20], temp=v[21],
-                            mode=_DRIVE_MODES[int(v[22])], energy_in=v[23])
+        v, K = self._v, kernel
+        return build_frozen(DriveState, i=tuple(v[K.S_I:K.S_SPEED_INT]), speed_int=v[K.S_SPEED_INT],
+                            dq_int=tuple(v[K.S_DQ_INT:K.S_NAT_INT]),
+                            nat_int=tuple(v[K.S_NAT_INT:K.S_TREF]), t_ref=v[K.S_TREF],
+                            torque=v[K.S_DTORQUE], temp=v[K.S_TEMP],
+                            mode=_DRIVE_MODES[int(v[K.S_DMODE])], energy_in=v[K.S_EIN])
 
     @cached_property
     def load(self) -> LoadState:
-        v = self._v
-        return build_frozen(LoadState, ia=v[24], integral=v[25], va=v[26],
-                            mode=_LOAD_MODES[int(v[27])], energy_returned=v[28])
+        v, K = self._v, kernel
+        return build_frozen(LoadState, ia=v[K.S_IA], integral=v[K.S_LINT], va=v[K.S_VA],
+                            mode=_LOAD_MODES[int(v[K.S_LMODE])], energy_returned=v[K.S_EOUT])
 
 
 @dataclass(frozen=True)
@@ -206,18 +208,20 @@ class BenchModel:
                               math.nan if cmd.torque_ref is None else cmd.torque_ref, mask)
         kernel.bench_tick(x, self._prm, *self._tables)
         v = x.tolist()
-        state = build_frozen(_PackedState, k=s.k + 1, omega=v[0], theta=v[1], torque=v[2],
-                             load_torque=v[3], _v=v)
+        K = kernel
+        state = build_frozen(_PackedState, k=s.k + 1, omega=v[K.S_OMEGA], theta=v[K.S_THETA],
+                             torque=v[K.S_TORQUE], load_torque=v[K.S_TL], _v=v)
         self._last = state
-        return state, self._report(state, mask, v[29], v[30], _DRIVE_MODES[int(v[22])], v[21],
-                                   v[24], v[26], _LOAD_MODES[int(v[27])])
+        return state, self._report(state, mask, v[K.S_IQM], v[K.S_IQS],
+                                   _DRIVE_MODES[int(v[K.S_DMODE])], v[K.S_TEMP], v[K.S_IA],
+                                   v[K.S_VA], _LOAD_MODES[int(v[K.S_LMODE])])
 
     @staticmethod
     def phase_currents(s: BenchState):
         """The five phase currents at the end of ``s`` (A), read from the compiled tick's
         vector when it has one, without building the drive's record (the detector's every tick)."""
         v = s.__dict__.get("_v")
-        return s.drive.i if v is None else v[4:9]
+        return s.drive.i if v is None else v[kernel.S_I:kernel.S_SPEED_INT]
 
     def _step_mechanical(self, s: BenchState, cmd: BenchCommand, mask: int):
         d = self.drive
