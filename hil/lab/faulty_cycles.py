@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
 import shutil
 import sys
 from pathlib import Path
@@ -112,12 +113,12 @@ def figures(healthy: RunDir, faulty: list[RunDir], where: Path, page: Path) -> s
 
 ABOUT = """\
 The paper's Figs. 20–28 over the whole 45,000 s danish_seine cycle, from electrical `hil sil`
-runs (host and software bench in lockstep through the codec). The healthy run has the drive's open-phase detection on, so it is also
-the run over which the detection must never trip; the faulty runs open their phases at the
-time their scenario states and reconfigure on the drive's own detection
-(profiles/scenarios/, docs/studies/faulty-cycle.md). In the figures the healthy run is on the
-left, in p.u.: speed of the rated 900 rpm, torque of the full-scale rated torque, armature
-current of the bench's rated torque / kΦ."""
+runs (host and software bench in lockstep through the codec). The healthy run has the drive's
+open-phase detection on, so it is also the run over which the detection must never trip; the
+faulty runs open their phases at the time their scenario states and reconfigure on the drive's
+own detection (profiles/scenarios/, docs/studies/faulty-cycle.md). In the figures the healthy
+run is on the left, in p.u.: speed of the rated 900 rpm, torque of the full-scale rated torque,
+armature current of the bench's rated torque / kΦ."""
 
 
 def main(argv=None) -> int:
@@ -149,8 +150,8 @@ def main(argv=None) -> int:
         shutil.rmtree(where, ignore_errors=True)
         note = f"\n\n{args.note}" if args.note else ""
         body = f"{ABOUT}\n\n{text}{note}\n\n{figures(healthy, faulty, where, args.write)}\n"
-        command = " ".join(["python -m hil.lab.faulty_cycles",
-                            *(argv if argv is not None else sys.argv[1:])])
+        command = shlex.join(["python", "-m", "hil.lab.faulty_cycles",
+                              *(argv if argv is not None else sys.argv[1:])])
         write_page(args.write, "The navigation cycle healthy and with open phases (paper Figs. "
                    "20–28)", command, body)
     return 0
