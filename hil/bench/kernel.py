@@ -57,9 +57,12 @@ state_size = 38
  P_KQM, P_KQS, P_GM_KP, P_GM_KI, P_GM_LIM, P_GS_KP, P_GS_KI, P_GS_LIM, P_GN_KP, P_GN_KI,
  P_GN_LIM, P_SPEED_KP, P_SPEED_KI, P_SPEED_MAX, P_TLIM_HEALTHY, P_TH_RTH, P_TH_CTH, P_TH_AMB,
  P_SWITCHING, P_MU, P_DC_A, P_DC_B, P_DC_KP, P_DC_KI, P_DC_LIM, P_DC_IMAX, P_DC_KPHI,
- P_SH_A, P_SH_B, P_SH_C, P_SH_D, P_DELTA, P_DTICK, P_AM, P_AS, P_BM, P_BS) = range(51)
-P_TCAP = 51                                        # 32 torque limits (reconfigured), per mask
-param_size = P_TCAP + 32
+ P_SH_A, P_SH_B, P_SH_C, P_SH_D, P_DTICK, P_AM, P_AS, P_BM, P_BS) = range(50)
+P_TCAP = 50                                        # 32 torque limits (reconfigured), per mask
+# cos kδ, sin kδ, cos 3kδ, sin 3kδ of the five phases k (rows of 5): constants of every tick,
+# worked out once
+P_TRIG = P_TCAP + 32
+param_size = P_TRIG + 20
 
 OFF, RUN, DEGRADED, FTC = 0, 1, 2, 3               # hil.machines.drive.DriveMode
 
@@ -85,8 +88,10 @@ def params(model) -> np.ndarray:
         d.speed_kp, d.speed_ki, d.speed_max, d.t_lim_healthy, th.r_th, th.c_th, th.t_ambient,
         1.0 if d.ctrl.vsi == "switching" else 0.0, d.ctrl.pwm_microsteps,
         ld.a, ld.b, ld.gains.kp, ld.gains.ki, ld.gains.limit, dc.i_max, dc.kphi,
-        sh.a, sh.b, sh.c, sh.d, DELTA, model.dt, d.a_m, d.a_s, d.b_m, d.b_s)
-    v[P_TCAP:] = d.t_cap
+        sh.a, sh.b, sh.c, sh.d, model.dt, d.a_m, d.a_s, d.b_m, d.b_s)
+    v[P_TCAP:P_TRIG] = d.t_cap
+    v[P_TRIG:] = [f(n * k * DELTA) for n, f in ((1, math.cos), (1, math.sin), (3, math.cos),
+                                                (3, math.sin)) for k in range(5)]
     return v
 
 
@@ -143,12 +148,9 @@ def _drive_healthy(x, prm, t_ref, w, theta0, fast, torques):
     h, p, rs, udc = prm[P_H], prm[P_P], prm[P_RS], prm[P_UDC]
     lm, ls, psi1s, psi3s = prm[P_LM], prm[P_LS], prm[P_PSI1S], prm[P_PSI3S]
     a_m, a_s, b_m, b_s = prm[P_AM], prm[P_AS], prm[P_BM], prm[P_BS]
-    delta = prm[P_DELTA]
     sq = math.sqrt(2.0 / 5.0)
-    c1, s1, c3, s3 = np.empty(5), np.empty(5), np.empty(5), np.empty(5)
-    for k in range(5):
-        c1[k], s1[k] = math.cos(k * delta), math.sin(k * delta)
-        c3[k], s3[k] = math.cos(3 * k * delta), math.sin(3 * k * delta)
+    c1, s1 = prm[P_TRIG:P_TRIG + 5], prm[P_TRIG + 5:P_TRIG + 10]
+    c3, s3 = prm[P_TRIG + 10:P_TRIG + 15], prm[P_TRIG + 15:P_TRIG + 20]
     we = p * w
     th = p * theta0
     rot1 = cmath.exp(-1j * we * h)
@@ -253,18 +255,19 @@ def _drive_substeps(x, prm, mask, ftc, t_ref, w, theta0, idx5, q, ad, bd, laa, a
         for k in range(n):
             torques[k] = 0.0
         return 0.0, 0.0
-    delta = prm[P_DELTA]
     sq = math.sqrt(2.0 / 5.0)
     k1, k3 = -p * prm[P_PSI1], -3 * p * prm[P_PSI3]
-    g = np.empty((4, q))
-    c1, s1, c3, s3 = np.empty(q), np.empty(q), np.empty(q), np.empty(q)
+    # every per-phase vector of the tick in one allocation: rows of one scratch array
+    work = np.empty((19, q))
+    g = work[0:4]
+    c1, s1, c3, s3 = work[4], work[5], work[6], work[7]
     for j in range(q):
         k = idx5[j]
-        c1[j], s1[j] = math.cos(k * delta), math.sin(k * delta)
-        c3[j], s3[j] = math.cos(3 * k * delta), math.sin(3 * k * delta)
+        c1[j], s1[j] = prm[P_TRIG + k], prm[P_TRIG + 5 + k]
+        c3[j], s3[j] = prm[P_TRIG + 10 + k], prm[P_TRIG + 15 + k]
         g[0, j], g[1, j], g[2, j], g[3, j] = k1 * c1[j], -k1 * s1[j], k3 * c3[j], -k3 * s3[j]
     we = p * w
-    cur = np.empty(q)
+    cur = work[8]
     mean = 0.0
     for j in range(q):
         cur[j] = x[S_I + idx5[j]]
@@ -273,11 +276,10 @@ def _drive_substeps(x, prm, mask, ftc, t_ref, w, theta0, idx5, q, ad, bd, laa, a
     for j in range(q):
         cur[j] = cur[j] - mean
     xdm, xqm, xds, xqs = x[S_DQ_INT], x[S_DQ_INT + 1], x[S_DQ_INT + 2], x[S_DQ_INT + 3]
-    xn = np.empty(q)
+    xn = work[9]
     for j in range(q):
         xn[j] = x[S_NAT_INT + idx5[j]]
-    eps0, eps1 = np.empty(q), np.empty(q)
-    r0, r1 = np.empty(q), np.empty(q)
+    eps0, eps1, r0, r1 = work[10], work[11], work[12], work[13]
     th = _eps_at(p * theta0, g, q, eps0)
     if ftc:
         _refs(t_ref, eps0, q, r0)
@@ -288,7 +290,7 @@ def _drive_substeps(x, prm, mask, ftc, t_ref, w, theta0, idx5, q, ad, bd, laa, a
     gn_kp, gn_ki, gn_lim = prm[P_GN_KP], prm[P_GN_KI], prm[P_GN_LIM]
     switching = prm[P_SWITCHING] != 0.0
     mu = int(prm[P_MU])
-    v, emf, inp, old, d = np.empty(q), np.empty(q), np.empty(q), np.empty(q), np.empty(q)
+    v, emf, inp, old, d = work[14], work[15], work[16], work[17], work[18]
     pcu = e_in = 0.0
     for step in range(n):
         th1 = _eps_at(p * theta0 + we * h * (step + 1), g, q, eps1)
@@ -460,14 +462,13 @@ def _drive_tick(x, prm, speed_ref, enable, ftc_enable, mask, omega0, alpha, thet
                                     torques)
     # _iq: q-currents in the two Park frames at the tick end
     sq = math.sqrt(2.0 / 5.0)
-    delta = prm[P_DELTA]
     am = bm = as_ = bs = 0.0
     for k in range(5):
         ik = x[S_I + k]
-        am += math.cos(k * delta) * ik
-        bm += math.sin(k * delta) * ik
-        as_ += math.cos(3 * k * delta) * ik
-        bs += math.sin(3 * k * delta) * ik
+        am += prm[P_TRIG + k] * ik
+        bm += prm[P_TRIG + 5 + k] * ik
+        as_ += prm[P_TRIG + 10 + k] * ik
+        bs += prm[P_TRIG + 15 + k] * ik
     am, bm, as_, bs = sq * am, sq * bm, sq * as_, sq * bs
     th = prm[P_P] * (theta0 + w * n * h)
     x[S_IQM] = -math.sin(th) * am + math.cos(th) * bm
@@ -510,7 +511,8 @@ def _bench_tick(x, prm, itab, ftab):
     omega0, theta0 = x[S_OMEGA], x[S_THETA]
     alpha = (x[S_TORQUE] - x[S_TL] - prm[P_FB] * omega0) / prm[P_JB]
     w_mid = omega0 + 0.5 * alpha * prm[P_DTICK]
-    torques, tl = np.empty(n), np.empty(n)
+    out = np.empty((2, n))
+    torques, tl = out[0], out[1]
     _drive_tick(x, prm, x[C_SPEED], x[C_DRIVE] != 0.0, x[C_FTC] != 0.0, mask, omega0, alpha,
                 theta0, x[C_TORQUE], itab, ftab, torques)
     _load_tick(x, prm, x[C_TL], x[C_LOAD] != 0.0, w_mid, tl)
