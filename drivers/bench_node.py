@@ -287,14 +287,17 @@ class BenchNode(Node):
         """Whether the answer to the command with tick ``cmd_tick`` includes ``frame``."""
         return cmd_tick % self._period[frame] == 0
 
-    def answer(self, cmd_tick: int, drive: dict, load: dict, drive_slow: dict) -> list[can.Message]:
+    def answer(self, cmd_tick: int, drive: dict, load: dict, drive_slow: dict | None = None
+               ) -> list[can.Message]:
         """The frames answering one command: each feedback frame due at ``cmd_tick``, the
         fastest first (DRIVE_FB, LOAD_FB, and DRIVE_FB2 every tenth on the bench DBC).
 
         ``drive``, ``load`` and ``drive_slow`` are the keyword arguments of :meth:`drive_fb`,
-        :meth:`load_fb` and :meth:`drive_fb2` without ``cmd_tick``.
+        :meth:`load_fb` and :meth:`drive_fb2` without ``cmd_tick``; ``drive_slow`` may be
+        left out when ``drive`` holds them all (the emulator's every tick).
         """
-        drive = {**drive, **drive_slow}
+        if drive_slow:
+            drive = {**drive, **drive_slow}
         return [fill(cmd_tick, drive, load) for fill, period in self._answers
                 if cmd_tick % period == 0]
 

@@ -205,9 +205,12 @@ class FeedbackFaults:
         Call it every tick, with ``[]`` when there is nothing new, so held frames go out on
         time. Frames of other nodes pass unchanged.
         """
-        if self.active is not None and self.active.over(tick):
-            self._end(tick)
         fault = self.active
+        if fault is None and not frames and not self._held:   # most ticks' release: nothing
+            return frames
+        if fault is not None and fault.over(tick):
+            self._end(tick)
+            fault = None
         if fault is None and not self._held:
             return self._pass(frames)
         hit = self.targets[fault.target] if fault is not None else ()

@@ -157,11 +157,11 @@ class Emulator:
             return self.node.answer(
                 cmd_tick,
                 {"speed": d.speed, "torque": d.torque, "state": state,
-                 "open_phase_mask": mask, "ftc_active": d.ftc_active},
+                 "open_phase_mask": mask, "ftc_active": d.ftc_active,
+                 "iq_main": d.iq_main, "iq_sec": d.iq_sec, "v_dc": d.udc,
+                 "winding_temp": d.winding_temp},
                 {"i_a": ld.armature_current, "v_a": ld.armature_voltage,
-                 "torque": ld.load_torque, "state": load_state},
-                {"iq_main": d.iq_main, "iq_sec": d.iq_sec, "v_dc": d.udc,
-                 "winding_temp": d.winding_temp})
+                 "torque": ld.load_torque, "state": load_state})
         except EncodeError as exc:  # a model value the protocol cannot carry: say nothing false
             self.counts.unsendable += 1
             self.counts.log.append((cmd_tick, f"feedback not sendable: {exc}"))
