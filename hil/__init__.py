@@ -6,3 +6,8 @@ code are the paper's).
 """
 
 __version__ = "0.1.0"
+
+# compiled copies of the per-tick modules, where `hil compile` built them (hil.compiled)
+from hil import compiled as _compiled  # noqa: E402
+
+_compiled.install()

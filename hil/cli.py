@@ -39,6 +39,7 @@ COMMANDS = {
     "send": "send one bench frame, encoded by the DBC (counter and CRC filled)",
     "sweep": "run a study file's points (sil or simulate) into one table, on Dask or here",
     "lab": "run a study, benchmark or self-check (hil.lab)",
+    "compile": "compile the per-tick Python with Cython (optional; faster sil runs)",
 }
 
 

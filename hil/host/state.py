@@ -34,6 +34,7 @@ import numpy as np
 from enps_drivers.codec import Codec, FrameCodec
 from enps_drivers.dbc import FrameSpec, Protocol, SignalSpec
 from enps_drivers.mapping import Binding, DriverMapping
+from hil import compiled
 from hil.cycles import Cycle
 from hil.errors import TraceError
 from hil.ship.plant import ShipPlant
@@ -102,6 +103,15 @@ def _qual(cls) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
+_FUNCTION = _qual(types.FunctionType)
+
+
+def _static_kind(obj) -> str:
+    """What a static part is saved as: its class, a function of a compiled module
+    (hil.compiled) as any function, so a checkpoint restores with or without the copies."""
+    return _FUNCTION if compiled.is_function(obj) else _qual(type(obj))
+
+
 def _immutable(cls) -> bool:
     params = getattr(cls, "__dataclass_params__", None)
     return params is not None and params.frozen
@@ -130,8 +140,8 @@ class _Saver:
             return {"f": obj.hex()}
         if isinstance(obj, enum.Enum):
             return {"enum": _qual(t), "name": obj.name}
-        if isinstance(obj, STATIC):
-            return {"static": _qual(t)}
+        if isinstance(obj, STATIC) or compiled.is_function(obj):
+            return {"static": _static_kind(obj)}
         if t is bytes:
             return {"bytes": obj.hex()}
         if isinstance(obj, np.generic):
@@ -201,9 +211,9 @@ class _Restorer:
             except KeyError:
                 raise StateError(f"checkpoint: {v} has no member {n['name']} ({path})") from None
         if tag == "static":
-            if cur is None or _qual(type(cur)) != v:
+            if cur is None or _static_kind(cur) != v:
                 raise StateError(f"checkpoint: expected the host's {v} at {path}, this host has "
-                                 f"{_qual(type(cur))}")
+                                 f"{_static_kind(cur)}")
             return cur
         if tag == "ref":
             if v not in self.made:
