@@ -9,10 +9,13 @@ around each part (its clocks add to the parts they wrap: the split's sum exceeds
 tick by that much, stated in the table). Per-tick figures are medians over the ticks of each
 case, robust against the time slices other processes take on a shared machine.
 
-    .venv/bin/python -m hil.lab.bench_lockstep [--quick] [--save FILE.json] [--against FILE.json]
+    .venv/bin/python -m hil.lab.bench_lockstep [--quick] [--save FILE.json]
+                                              [--against FILE.json | --against-source]
 
 ``--save`` keeps this run's split; ``--against`` prints a saved split beside this one (the
-same script run on an older tree with ``PYTHONPATH=that/tree`` gives the "before" column).
+same script run on an older tree with ``PYTHONPATH=that/tree`` gives the "before" column);
+``--against-source`` runs it first from the sources (``HIL_COMPILED_MODULES=off``, in a child
+process), to set this run beside it when ``hil compile`` has built the compiled copies.
 hil.lab.benchmarks puts the real-time factors and the per-tick costs in its table.
 """
 
@@ -20,12 +23,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 from enps_drivers.codec import FrameCodec
+from hil import compiled
 from hil.bench.emulator import Emulator
 from hil.host.tick import HostTick
 from hil.lab._rows import Row, Skipped
@@ -53,8 +60,14 @@ def _pieces(case: str, duration):
     return session, host, emulator, int((host.duration + 30.0) / s.dt)
 
 
-def real_time_factor(case: str, duration) -> tuple[float, float, float, bool]:
-    """(wall ×, CPU ×, CPU µs per tick, electrical) of an untouched lockstep run."""
+def real_time_factor(case: str, duration, runs: int = 5) -> tuple[float, float, float, bool]:
+    """(wall ×, CPU ×, CPU µs per tick, electrical) of an untouched lockstep run: of ``runs``
+    runs, the one of median CPU time (a shared machine's other work slows some of them)."""
+    results = sorted((_untouched(case, duration) for _ in range(runs)), key=lambda r: r[2])
+    return results[len(results) // 2]
+
+
+def _untouched(case: str, duration) -> tuple[float, float, float, bool]:
     session, host, emulator, limit = _pieces(case, duration)
     emulator.model.step(emulator.model.reset(), _idle())   # the kernel loaded before the clock
     t0, c0 = time.perf_counter(), time.process_time()
@@ -201,13 +214,13 @@ def run_cases(duration) -> dict:
     return result
 
 
-def _table(now: dict, before: dict | None) -> list[list[str]]:
+def _table(now: dict, before: dict | None, labels=("before", "now")) -> list[list[str]]:
     """Header row, then one row per figure: each case's "before" and "now" columns."""
     keys = ["real-time × (wall)", "real-time × (CPU)", "CPU µs per tick, untouched run",
             *PARTS, "sum of the parts"]
     head = ["per tick (µs, medians) / real time ×"]
     for case in now:
-        head += [f"{case}: before", "now"] if before is not None else [case]
+        head += [f"{case}: {labels[0]}", labels[1]] if before is not None else [case]
     body = []
     for key in keys:
         row = [key]
@@ -219,16 +232,16 @@ def _table(now: dict, before: dict | None) -> list[list[str]]:
     return [head, *body]
 
 
-def side_by_side(now: dict, before: dict | None) -> str:
-    rows = _table(now, before)
+def side_by_side(now: dict, before: dict | None, labels=("before", "now")) -> str:
+    rows = _table(now, before, labels)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     line = lambda r: "  ".join(c.ljust(widths[0]) if i == 0 else c.rjust(widths[i])  # noqa: E731
                                for i, c in enumerate(r))
     return "\n".join([line(rows[0]), "  ".join("-" * w for w in widths), *map(line, rows[1:])])
 
 
-def markdown(now: dict, before: dict | None) -> str:
-    head, *body = _table(now, before)
+def markdown(now: dict, before: dict | None, labels=("before", "now")) -> str:
+    head, *body = _table(now, before, labels)
     return "\n".join(["| " + " | ".join(head) + " |",
                       "| --- |" + " ---: |" * (len(head) - 1),
                       *("| " + " | ".join(r) + " |" for r in body)])
@@ -240,18 +253,27 @@ def main(argv=None) -> int:
     ap.add_argument("--save", type=Path, metavar="FILE.json", help="keep this run's figures")
     ap.add_argument("--against", type=Path, metavar="FILE.json",
                     help="print a saved run's figures beside this one's")
+    ap.add_argument("--against-source", action="store_true",
+                    help="run from the sources first (HIL_COMPILED_MODULES=off, a child process) "
+                         "and print that beside this run")
     ap.add_argument("--write", type=Path, nargs="?", const=PAGE, default=None, metavar="PAGE",
                     help=f"also write the table to PAGE (default {PAGE})")
     args = ap.parse_args(argv)
     before = json.loads(args.against.read_text()) if args.against else None
+    labels = ("before", "now")
+    if args.against_source:
+        before, labels = _from_source(args.quick), ("from source", "compiled")
+    loaded = compiled.loaded()
     now = run_cases(QUICK_S if args.quick else None)
     if args.save:
         args.save.write_text(json.dumps(now, indent=1))
     print(f"hil sil {CYCLE}{f' (first {QUICK_S:g} s)' if args.quick else ''}, electrical bench; "
           f"targets: {', '.join(f'{c} ≥ {t:g}×' for c, t in TARGETS.items())}")
-    print(side_by_side(now, before))
+    print(side_by_side(now, before, labels))
     note = ("The clocked run's parts include the clocks' own cost; the untouched run's CPU per "
-            "tick is the cost without them.")
+            "tick is the cost without them (the median of five runs). "
+            f"This run's modules: {sum(loaded.values())} of {len(loaded)} of the tick's "
+            "from compiled copies (hil compile).")
     print(note)
     if args.write is not None:
         from hil.lab.benchmarks import write_page
@@ -260,10 +282,23 @@ def main(argv=None) -> int:
         title = f"hil sil {CYCLE}{f' (first {QUICK_S:g} s)' if args.quick else ''}, electrical bench"
         targets = ", ".join(f"{c} ≥ {t:g}×" for c, t in TARGETS.items())
         before_text = (f"\"before\" is `{args.against.name}`, saved by this script with `--save` "
-                       "on an earlier tree. " if before is not None else "")
+                       "on an earlier tree. " if args.against else
+                       "\"from source\" is the same script run first from the modules' sources, "
+                       "in a child process. " if args.against_source else "")
         write_page(args.write, f"The cost of one lockstep tick: {title}", command,
-                   f"Targets: {targets}. {before_text}{note}\n\n{markdown(now, before)}")
+                   f"Targets: {targets}. {before_text}{note}\n\n{markdown(now, before, labels)}")
     return 0
+
+
+def _from_source(quick: bool) -> dict:
+    """:func:`run_cases` in a child process that imports every module from its source."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "source.json"
+        env = {**os.environ, compiled.OFF_VARIABLE: "off"}
+        subprocess.run([sys.executable, "-m", "hil.lab.bench_lockstep", "--save", str(out),
+                        *(["--quick"] if quick else [])], env=env, check=True,
+                       stdout=subprocess.DEVNULL)
+        return json.loads(out.read_text())
 
 
 if __name__ == "__main__":
