@@ -17,6 +17,7 @@ runs from source, as fast as before.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.abc
 import importlib.machinery
@@ -148,6 +149,27 @@ def bench_sources() -> dict[str, str]:
     return dict(gen.sources)
 
 
+@contextlib.contextmanager
+def _output_to(path: Path):
+    """This process's stdout and stderr (the file descriptors, which the compiler it starts
+    inherits) into ``path``."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with open(path, "wb") as f:
+        os.dup2(f.fileno(), 1)
+        os.dup2(f.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
 def _compile(item: tuple[str, Path | str, Path]) -> Path:
     """One module (a source file, or generated text) through Cython and the C compiler, in a
     scratch folder; the copy is moved into place last, so an interrupted build leaves nothing
@@ -165,16 +187,20 @@ def _compile(item: tuple[str, Path | str, Path]) -> Path:
             text, source = source, Path(tmp) / f"{name.rpartition('.')[2]}.py"
             source.write_text(text)
         ext = Extension(name, [str(source)])
+        log = Path(tmp) / "compiler.log"
         try:
-            (ext,) = cythonize([ext], compiler_directives=DIRECTIVES, quiet=True,
-                               build_dir=str(Path(tmp) / "c"), force=True)
-            dist = Distribution({"ext_modules": [ext]})
-            cmd = dist.get_command_obj("build_ext")
-            cmd.build_lib, cmd.build_temp = str(Path(tmp) / "lib"), str(Path(tmp) / "obj")
-            cmd.ensure_finalized()
-            cmd.run()
+            with _output_to(log):   # the C compiler's warnings on Cython's code: not the user's
+                (ext,) = cythonize([ext], compiler_directives=DIRECTIVES, quiet=True,
+                                   build_dir=str(Path(tmp) / "c"), force=True)
+                dist = Distribution({"ext_modules": [ext]})
+                cmd = dist.get_command_obj("build_ext")
+                cmd.build_lib, cmd.build_temp = str(Path(tmp) / "lib"), str(Path(tmp) / "obj")
+                cmd.ensure_finalized()
+                cmd.run()
         except (Exception, SystemExit) as exc:   # distutils ends a failed compile with SystemExit
-            why = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+            errors = [line for line in log.read_text(errors="replace").splitlines()
+                      if "error" in line.lower()]
+            why = (errors or str(exc).strip().splitlines() or [type(exc).__name__])[-1]
             raise RuntimeError(f"{name}: did not compile ({why})") from None
         built = Path(cmd.get_ext_fullpath(name))
         target.parent.mkdir(parents=True, exist_ok=True)

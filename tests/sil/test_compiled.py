@@ -43,18 +43,19 @@ events:
 
 
 def _sil(out: Path, scenario: Path, env: dict) -> dict[str, bytes]:
-    """A 5 s ``hil sil`` with its trace; the files a run writes that its ticks decide."""
+    """A 5 s ``hil sil`` with its trace and checkpoints: what its ticks decide."""
     code = ("from hil import compiled; from hil.cli import main; import sys, json; "
             "rc = main(sys.argv[1:]); print(json.dumps(compiled.loaded())); sys.exit(rc)")
     done = subprocess.run(
         [sys.executable, "-c", code, "sil", "--scenario", str(scenario), "--duration", "5",
-         "--trace", "--no-figures", "--out", str(out)],
+         "--trace", "--checkpoint-every", "1", "--no-figures", "--out", str(out)],
         env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     frames = [(m.timestamp, m.arbitration_id, m.is_rx, bytes(m.data))
               for m in can.LogReader(str(out / "frames.blf"))]
     summary = json.loads((out / "summary.json").read_text())
     return {"frames": frames, "signals": (out / "signals.csv").read_bytes(),
+            "checkpoints": (out / "checkpoints.jsonl").read_bytes(),
             "events": summary["emulator_events"] + summary["host_events"], "loaded": json.loads(done.stdout.splitlines()[-1])}
 
 
@@ -101,6 +102,9 @@ def test_the_same_frames_and_signals_from_the_copies(runs):
     assert fast["events"] == plain["events"]
     assert fast["frames"] == plain["frames"]
     assert fast["signals"] == plain["signals"]
+    # the host's whole state each second: the same, so either restores the other's
+    assert plain["checkpoints"].count(b"\n") >= 4
+    assert fast["checkpoints"] == plain["checkpoints"]
 
 
 def test_a_copy_of_an_older_source_is_not_loaded(runs, tmp_path, monkeypatch):
