@@ -26,8 +26,10 @@ if shutil.which(os.environ.get("CC", "cc")) is None:
     pytest.skip("hil compile needs a C compiler", allow_module_level=True)
 
 # the modules a frame's way through the lockstep tick passes most (reception, fault
-# injection, the emulator, the host tick) and the smallest generated function (a CRC)
-SOME = ("enps_drivers.receiver", "enps_drivers.faults", "hil.bench.emulator", "hil.host.tick")
+# injection, the host's drivers, the emulator, the host tick) and the smallest generated
+# function (a CRC)
+SOME = ("enps_drivers.receiver", "enps_drivers.faults", "enps_drivers.host", "hil.bench.emulator",
+        "hil.host.tick")
 # phase 1 open and found by the drive's detection, then a dropped and a corrupted feedback
 # frame on the way to the host, a delay of the load's: the paths of a fault run
 SCENARIO = """\
