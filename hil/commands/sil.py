@@ -6,6 +6,7 @@ import argparse
 import time
 from contextlib import nullcontext
 
+from hil import compiled
 from hil.cli import add_session_arguments, number
 from hil.console.launch import add_console_arguments
 from hil.errors import ConfigError, HilError
@@ -163,6 +164,8 @@ def write_outputs(result, session, out, wall, args, start: dict, trace=None,
         "interrupted": interruption(host), "comparison": None, "peaks": table.peaks(),
         "host_events": result.host.events, "emulator_events": result.emulator.counts.log,
         "frame_counts": {v.name: n for v, n in result.host.drivers.receiver.counts.items()},
+        # what ran from Cython copies (hil compile): the wall time depends on it
+        "compiled_modules": sorted(n for n, copy in compiled.loaded().items() if copy),
     }
     write_json(out / "summary.json", summary)
     ref = reference_run(plant, cycle, settings, session.bench, duration=t_end)

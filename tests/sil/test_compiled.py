@@ -58,7 +58,8 @@ def _sil(out: Path, scenario: Path, env: dict) -> dict[str, bytes]:
     summary = json.loads((out / "summary.json").read_text())
     return {"frames": frames, "signals": (out / "signals.csv").read_bytes(),
             "checkpoints": (out / "checkpoints.jsonl").read_bytes(),
-            "events": summary["emulator_events"] + summary["host_events"], "loaded": json.loads(done.stdout.splitlines()[-1])}
+            "events": summary["emulator_events"] + summary["host_events"],
+            "summary_compiled": summary["compiled_modules"], "loaded": json.loads(done.stdout.splitlines()[-1])}
 
 
 def _env(**more) -> dict:
@@ -94,6 +95,8 @@ def test_the_copies_were_the_ones_run(runs):
     assert not any(plain["loaded"].values())
     assert all(fast["loaded"][n] for n in SOME)
     assert not fast["loaded"]["hil.cycles"]          # not compiled here
+    # the run's summary says so, for whoever compares run times
+    assert plain["summary_compiled"] == [] and fast["summary_compiled"] == sorted(SOME)
 
 
 def test_the_same_frames_and_signals_from_the_copies(runs):
