@@ -203,10 +203,14 @@ def _compile(item: tuple[str, Path | str, Path]) -> Path:
             why = (errors or str(exc).strip().splitlines() or [type(exc).__name__])[-1]
             raise RuntimeError(f"{name}: did not compile ({why})") from None
         built = Path(cmd.get_ext_fullpath(name))
-        target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_name(target.name + ".part")
-        partial.write_bytes(built.read_bytes())
-        os.replace(partial, target)
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            partial.write_bytes(built.read_bytes())
+            os.replace(partial, target)
+        except OSError as exc:
+            raise RuntimeError(f"{name}: cannot write {target.parent} ({exc.strerror}); set "
+                               f"{DIR_VARIABLE} to a folder of your own") from None
     if not isinstance(item[1], str):        # a module's copies of its older sources: gone
         stem = target.name.partition(".compiled-")[0]
         for old in target.parent.glob(f"{stem}.compiled-*"):
