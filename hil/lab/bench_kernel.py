@@ -32,6 +32,7 @@ from collections import Counter, defaultdict
 from contextlib import contextmanager
 from pathlib import Path
 
+from hil import compiled
 from hil.bench import kernel
 from hil.bench.model import BenchCommand, BenchModel
 from hil.bench.profile import load_bench
@@ -265,8 +266,11 @@ def main(argv=None) -> int:
     numba_version = __import__("numba").__version__
     say(f"Measured {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC on "
         f"{_machine()}, numba {numba_version}.")
-    say(f"Command: `python -m hil.lab.bench_kernel {' '.join(argv or sys.argv[1:])}`".replace(
+    off = "" if compiled.enabled() else f"{compiled.OFF_VARIABLE}=off "
+    say(f"Command: `{off}python -m hil.lab.bench_kernel {' '.join(argv or sys.argv[1:])}`".replace(
         " `", " `").rstrip())
+    copies = [n for n, copy in compiled.loaded().items() if copy]
+    say(f"Modules from compiled copies (hil compile): {', '.join(copies) or 'none'}.")
     say("")
 
     cold, warm = first_call_costs()
@@ -310,20 +314,20 @@ def main(argv=None) -> int:
     say("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     codec_rows = []
     for scenario in ("healthy", "open_phase_1"):
-        for compiled in (False, True):
-            res = time_sil(scenario, compiled, args.sil_duration)
+        for kernel_path in (False, True):
+            res = time_sil(scenario, kernel_path, args.sil_duration)
             first = True
             for state, row in sorted(res["per_state"].items()):
                 med = {k: statistics.median(v) for k, v in row.items()}
                 rtf_state = DT / med["total"]
-                head = (f"| {scenario} | {'compiled' if compiled else 'reference'} | "
+                head = (f"| {scenario} | {'compiled' if kernel_path else 'reference'} | "
                         f"{res['ticks']:,} | {res['rtf']:.1f} | {res['rtf_cpu']:.1f} |" if first
                         else "| | | | | |")
                 first = False
                 say(f"{head} {state} | {len(row['total']):,} | {rtf_state:.1f} | "
                     f"{med['host'] * 1e6:.1f} | {med['node'] * 1e6:.1f} | "
                     f"{med['model'] * 1e6:.1f} | {(med['node'] + med['model']) / DT:.2%} |")
-            if compiled:
+            if kernel_path:
                 codec_rows.append((scenario, codec_cost(res["frames"], res["ticks"])))
     say("")
     for scenario, c in codec_rows:
